@@ -1,0 +1,65 @@
+//! `synth`: renders synthetic recordings (folders of FORMATS.md).
+
+use clap::Parser;
+use geoskel_core::synth::{write_recording, BodyShape, CameraProfile, Motion, Scene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Render a synthetic person performing a scripted motion into a recording folder.
+///
+/// Example: synth --profile tof --body average --motion wave --frames 60 out/tof_wave
+#[derive(Parser, Debug)]
+#[command(name = "synth", version)]
+struct Args {
+    /// Output folder (created).
+    out: PathBuf,
+    /// Camera profile: kinect or tof.
+    #[arg(long, default_value = "kinect")]
+    profile: String,
+    /// Body: short, average or tall.
+    #[arg(long, default_value = "average")]
+    body: String,
+    /// Motion: wave, arms_raised, hand_front, arms_cross, punch, kick, squat, step_sideways.
+    #[arg(long, default_value = "wave")]
+    motion: String,
+    /// Number of frames (default: one second of T-pose and five of motion).
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Noise seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    let Some(profile) = CameraProfile::from_name(&a.profile) else {
+        eprintln!("synth: error: unknown profile {:?}, expected kinect or tof", a.profile);
+        return ExitCode::FAILURE;
+    };
+    let body = match a.body.as_str() {
+        "short" => BodyShape::SHORT,
+        "average" => BodyShape::AVERAGE,
+        "tall" => BodyShape::TALL,
+        other => {
+            eprintln!("synth: error: unknown body {other:?}, expected short, average or tall");
+            return ExitCode::FAILURE;
+        }
+    };
+    let Some(motion) = Motion::from_name(&a.motion) else {
+        eprintln!("synth: error: unknown motion {:?}", a.motion);
+        return ExitCode::FAILURE;
+    };
+    let mut scene = Scene::new(profile, body, motion);
+    scene.seed = a.seed;
+    let frames = a.frames.unwrap_or_else(|| scene.default_frames());
+    match write_recording(&scene, frames, &a.out) {
+        Ok(r) => {
+            println!("wrote {} frames to {}", r.frames, a.out.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("synth: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,149 @@
+//! The one error type of geoskel-core.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in geoskel-core, with what was expected and what came.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file or folder could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file the recording format requires is not there.
+    #[error("{path}: missing {what}")]
+    Missing {
+        /// Where it was looked for.
+        path: PathBuf,
+        /// What it should have been.
+        what: &'static str,
+    },
+    /// A JSON document (camera.json, a line of a JSON Lines file) is malformed.
+    #[error("{path}:{line}: {message}")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (1 for single documents).
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A camera parameter is out of range.
+    #[error("camera parameter `{field}` must be {expected}, got {got}")]
+    Intrinsics {
+        /// The field of camera.json / [`crate::Intrinsics`].
+        field: &'static str,
+        /// The valid range.
+        expected: &'static str,
+        /// The value given.
+        got: f64,
+    },
+    /// An image could not be decoded.
+    #[error("{path}: cannot decode image: {message}")]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's message.
+        message: String,
+    },
+    /// An image has the wrong pixel format.
+    #[error("{path}: expected {expected}, got {got}")]
+    PixelFormat {
+        /// The file.
+        path: PathBuf,
+        /// The accepted formats.
+        expected: &'static str,
+        /// The format found.
+        got: String,
+    },
+    /// An image or buffer has the wrong width and height.
+    #[error("{what}: expected {}x{} pixels, got {}x{}", expected.0, expected.1, got.0, got.1)]
+    FrameSize {
+        /// What was being read (a file or a buffer name).
+        what: String,
+        /// Width and height expected.
+        expected: (u32, u32),
+        /// Width and height found.
+        got: (u32, u32),
+    },
+    /// A pixel buffer's length does not match its width and height.
+    #[error("{what}: expected a buffer of {expected} values, got {got}")]
+    BufferLength {
+        /// Which buffer.
+        what: &'static str,
+        /// Values expected (width × height × channels).
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
+    /// Two parts of a recording disagree in how many frames they have.
+    #[error("{path}: expected {expected} entries (one per depth frame), got {got}")]
+    FrameCount {
+        /// The file or folder with the wrong count.
+        path: PathBuf,
+        /// The number of depth frames.
+        expected: usize,
+        /// The number found.
+        got: usize,
+    },
+    /// A line of a text file (timestamps.txt) could not be parsed.
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A recording has no depth frames.
+    #[error("{path}: the recording has no depth frames (expected depth/*.png)")]
+    Empty {
+        /// The recording folder.
+        path: PathBuf,
+    },
+    /// An intensity frame is missing for a depth frame.
+    #[error("{path}: expected an intensity frame named {expected}")]
+    IntensityName {
+        /// The intensity folder.
+        path: PathBuf,
+        /// The file name expected there.
+        expected: String,
+    },
+    /// A frame index past the end of a recording.
+    #[error("frame {index} requested, the recording has {len} frames")]
+    FrameIndex {
+        /// The index asked for.
+        index: usize,
+        /// The number of frames.
+        len: usize,
+    },
+    /// A configuration value is out of range.
+    #[error("config `{field}` must be {expected}, got {got}")]
+    Config {
+        /// The field.
+        field: &'static str,
+        /// The valid range.
+        expected: &'static str,
+        /// The value given.
+        got: f64,
+    },
+}
+
+/// `Result` with [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Wraps an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

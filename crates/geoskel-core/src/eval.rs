@@ -1,0 +1,154 @@
+//! Accuracy against ground truth: landmark hit rates and errors.
+
+use crate::pose::{joint, Landmark, Pose, TrackState, LANDMARK_NAMES, PRIMARY};
+
+/// A primary landmark counts as found when it lies within this distance of its own
+/// true extremity point, metres.
+pub const HIT_RADIUS_M: f32 = 0.06;
+
+/// The joint each landmark is compared with when no extremity points are known.
+pub const LANDMARK_JOINT: [usize; 11] = [
+    joint::SPINE,
+    joint::HEAD,
+    joint::LEFT_HAND,
+    joint::RIGHT_HAND,
+    joint::LEFT_FOOT,
+    joint::RIGHT_FOOT,
+    joint::SPINE,
+    joint::LEFT_ELBOW,
+    joint::RIGHT_ELBOW,
+    joint::LEFT_KNEE,
+    joint::RIGHT_KNEE,
+];
+
+/// Running statistics of one landmark.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LandmarkStats {
+    /// Frames evaluated (after calibration).
+    pub frames: usize,
+    /// Frames in which the landmark was reported.
+    pub detected: usize,
+    /// Frames in which it was within [`HIT_RADIUS_M`] of its true extremity
+    /// (primary landmarks with extremity ground truth only).
+    pub hits: usize,
+    /// Sum of errors of reported landmarks, metres.
+    pub err_sum: f64,
+    /// Reference used: true extremity (true) or the corresponding joint (false).
+    pub vs_extremity: bool,
+}
+
+impl LandmarkStats {
+    /// Fraction of frames with a hit.
+    pub fn hit_rate(&self) -> f64 {
+        if self.frames == 0 {
+            0.0
+        } else {
+            self.hits as f64 / self.frames as f64
+        }
+    }
+    /// Mean error of the reported landmarks, metres.
+    pub fn mean_err(&self) -> f64 {
+        if self.detected == 0 {
+            f64::NAN
+        } else {
+            self.err_sum / self.detected as f64
+        }
+    }
+}
+
+/// Accumulates accuracy over a sequence.
+#[derive(Debug, Clone, Default)]
+pub struct Evaluator {
+    /// Frames seen.
+    pub frames: usize,
+    /// Frames in the tracking state.
+    pub tracked: usize,
+    /// Frames since the first tracking frame.
+    pub after_calibration: usize,
+    /// Per landmark, in [`LANDMARK_NAMES`] order.
+    pub landmarks: [LandmarkStats; 11],
+    started: bool,
+}
+
+fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+impl Evaluator {
+    /// Adds a frame with its ground truth (either part may be missing).
+    pub fn add(&mut self, pose: &Pose, joints: Option<&[[f32; 3]; 16]>, extremities: Option<&[[f32; 3]; 5]>) {
+        self.frames += 1;
+        if pose.state == TrackState::Tracking {
+            self.tracked += 1;
+            self.started = true;
+        }
+        if !self.started {
+            return;
+        }
+        self.after_calibration += 1;
+        for l in 0..11 {
+            let s = &mut self.landmarks[l];
+            let primary = (1..=5).contains(&l);
+            let reference = match (primary, extremities, joints) {
+                (true, Some(e), _) => {
+                    s.vs_extremity = true;
+                    Some(e[l - 1])
+                }
+                (_, _, Some(j)) => Some(j[LANDMARK_JOINT[l]]),
+                _ => None,
+            };
+            let Some(r) = reference else { continue };
+            s.frames += 1;
+            if let Some(p) = pose.landmarks[l] {
+                let e = dist(p, r);
+                s.detected += 1;
+                s.err_sum += e as f64;
+                if primary && s.vs_extremity && e <= HIT_RADIUS_M {
+                    s.hits += 1;
+                }
+            }
+        }
+    }
+
+    /// Fraction of frames tracked.
+    pub fn tracked_fraction(&self) -> f64 {
+        if self.frames == 0 {
+            0.0
+        } else {
+            self.tracked as f64 / self.frames as f64
+        }
+    }
+
+    /// The primary landmarks' smallest hit rate.
+    pub fn min_primary_hit_rate(&self) -> f64 {
+        PRIMARY.iter().map(|&l| self.landmarks[l as usize].hit_rate()).fold(1.0, f64::min)
+    }
+
+    /// A table of the per-landmark figures.
+    pub fn table(&self) -> String {
+        let mut s = String::from("landmark       reference   frames  detected  within 60 mm  mean error\n");
+        for (l, name) in LANDMARK_NAMES.iter().enumerate() {
+            let st = &self.landmarks[l];
+            if st.frames == 0 {
+                continue;
+            }
+            let reference = if st.vs_extremity { "extremity" } else { "joint" };
+            let hit = if st.vs_extremity { format!("{:>11.1}%", 100.0 * st.hit_rate()) } else { format!("{:>12}", "-") };
+            s.push_str(&format!(
+                "{name:<14} {reference:<10} {:>7} {:>8.1}% {hit} {:>8.1} mm\n",
+                st.frames,
+                100.0 * st.detected as f64 / st.frames as f64,
+                1000.0 * st.mean_err()
+            ));
+        }
+        s
+    }
+}
+
+/// Landmark `l`'s statistics.
+impl std::ops::Index<Landmark> for Evaluator {
+    type Output = LandmarkStats;
+    fn index(&self, l: Landmark) -> &LandmarkStats {
+        &self.landmarks[l as usize]
+    }
+}

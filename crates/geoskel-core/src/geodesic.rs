@@ -1,0 +1,419 @@
+//! Geodesic distances (paper, Section 3.4, Eqs. 2–3) by Dijkstra's algorithm on a
+//! radix heap.
+//!
+//! Keys are the bit patterns of non-negative `f32` distances: for such floats the
+//! order of the bits as `u32` is the order of the values, and Dijkstra pops keys in
+//! non-decreasing order, which is all a radix heap needs. The heap is indexed by node
+//! (one slot per pixel, intrusive doubly linked bucket lists), so it supports
+//! decrease-key, holds every node at most once and never allocates after construction.
+
+use crate::graph::{Graph, NO_EDGE};
+
+const NONE: u32 = u32::MAX;
+const NOT_IN_HEAP: u8 = u8::MAX;
+const BUCKETS: usize = 33;
+
+/// An indexed radix heap over `u32` keys for nodes `0..capacity`.
+#[derive(Debug, Clone)]
+pub struct RadixHeap {
+    key: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    bucket: Vec<u8>,
+    head: [u32; BUCKETS],
+    last: u32,
+    len: usize,
+}
+
+impl RadixHeap {
+    /// An empty heap for nodes `0..capacity`.
+    pub fn new(capacity: usize) -> Self {
+        assert!(capacity < NONE as usize, "radix heap capacity");
+        RadixHeap {
+            key: vec![0; capacity],
+            next: vec![NONE; capacity],
+            prev: vec![NONE; capacity],
+            bucket: vec![NOT_IN_HEAP; capacity],
+            head: [NONE; BUCKETS],
+            last: 0,
+            len: 0,
+        }
+    }
+
+    /// Number of nodes it can hold.
+    pub fn capacity(&self) -> usize {
+        self.key.len()
+    }
+
+    /// Number of nodes in the heap.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    #[inline]
+    fn bucket_of(&self, key: u32) -> usize {
+        if key == self.last {
+            0
+        } else {
+            32 - (key ^ self.last).leading_zeros() as usize
+        }
+    }
+
+    #[inline]
+    fn link(&mut self, node: u32, b: usize) {
+        let n = node as usize;
+        let h = self.head[b];
+        self.next[n] = h;
+        self.prev[n] = NONE;
+        if h != NONE {
+            self.prev[h as usize] = node;
+        }
+        self.head[b] = node;
+        self.bucket[n] = b as u8;
+    }
+
+    #[inline]
+    fn unlink(&mut self, node: u32) {
+        let n = node as usize;
+        let b = self.bucket[n] as usize;
+        let (p, x) = (self.prev[n], self.next[n]);
+        if p != NONE {
+            self.next[p as usize] = x;
+        } else {
+            self.head[b] = x;
+        }
+        if x != NONE {
+            self.prev[x as usize] = p;
+        }
+        self.bucket[n] = NOT_IN_HEAP;
+    }
+
+    /// Inserts `node` with `key`, or lowers its key if it is already in the heap.
+    /// Keys must not be below the last popped key (monotone use).
+    #[inline]
+    pub fn push_or_decrease(&mut self, node: u32, key: u32) {
+        debug_assert!(key >= self.last, "radix heap keys must be monotone");
+        let n = node as usize;
+        if self.bucket[n] != NOT_IN_HEAP {
+            if key >= self.key[n] {
+                return;
+            }
+            self.unlink(node);
+        } else {
+            self.len += 1;
+        }
+        self.key[n] = key;
+        let b = self.bucket_of(key);
+        self.link(node, b);
+    }
+
+    /// Removes and returns a node with the smallest key.
+    #[inline]
+    pub fn pop(&mut self) -> Option<(u32, u32)> {
+        if self.len == 0 {
+            return None;
+        }
+        if self.head[0] == NONE {
+            let mut b = 1;
+            while self.head[b] == NONE {
+                b += 1;
+            }
+            // New minimum of that bucket.
+            let mut m = u32::MAX;
+            let mut it = self.head[b];
+            while it != NONE {
+                m = m.min(self.key[it as usize]);
+                it = self.next[it as usize];
+            }
+            self.last = m;
+            // Redistribute: every node of bucket b moves to a lower bucket.
+            let mut it = self.head[b];
+            self.head[b] = NONE;
+            while it != NONE {
+                let nx = self.next[it as usize];
+                let nb = self.bucket_of(self.key[it as usize]);
+                self.link(it, nb);
+                it = nx;
+            }
+        }
+        let node = self.head[0];
+        self.unlink(node);
+        self.len -= 1;
+        Some((node, self.key[node as usize]))
+    }
+
+    /// Empties the heap (cost proportional to its length) and resets the key floor.
+    pub fn clear(&mut self) {
+        for b in 0..BUCKETS {
+            let mut it = self.head[b];
+            while it != NONE {
+                let nx = self.next[it as usize];
+                self.bucket[it as usize] = NOT_IN_HEAP;
+                it = nx;
+            }
+            self.head[b] = NONE;
+        }
+        self.len = 0;
+        self.last = 0;
+    }
+
+    fn reset_floor(&mut self) {
+        debug_assert!(self.len == 0);
+        self.last = 0;
+    }
+}
+
+/// Distances and the shortest-path tree of one Dijkstra run on the pixel grid.
+#[derive(Debug, Clone)]
+pub struct GeodesicMap {
+    /// Geodesic distance of every pixel from the sources, metres; `f32::INFINITY`
+    /// where unreached (valid inside the graph's region).
+    pub dist: Vec<f32>,
+    /// Predecessor on a shortest path (the source points to itself).
+    pub parent: Vec<u32>,
+    /// Reached pixels in the order Dijkstra settled them (`order[..settled]`).
+    pub order: Vec<u32>,
+    /// Number of reached pixels.
+    pub settled: usize,
+}
+
+impl GeodesicMap {
+    /// Buffers for `n` pixels.
+    pub fn new(n: usize) -> Self {
+        GeodesicMap {
+            dist: vec![f32::INFINITY; n],
+            parent: vec![0; n],
+            order: vec![0; n],
+            settled: 0,
+        }
+    }
+
+    /// The reached pixels, nearest first.
+    pub fn reached(&self) -> &[u32] {
+        &self.order[..self.settled]
+    }
+
+    /// The farthest reached distance.
+    pub fn max_dist(&self) -> f32 {
+        if self.settled == 0 {
+            0.0
+        } else {
+            self.dist[self.order[self.settled - 1] as usize]
+        }
+    }
+}
+
+/// Dijkstra from `source` over the grid graph, writing `map`; unreached pixels of the
+/// graph's region keep `INFINITY`. `heap` must hold every pixel.
+pub fn geodesic_grid(graph: &Graph, source: usize, heap: &mut RadixHeap, map: &mut GeodesicMap) {
+    let w = graph.width;
+    let roi = graph.roi;
+    for y in roi.y0..roi.y1 {
+        map.dist[y * w + roi.x0..y * w + roi.x1].fill(f32::INFINITY);
+    }
+    map.settled = 0;
+    heap.reset_floor();
+    map.dist[source] = 0.0;
+    map.parent[source] = source as u32;
+    heap.push_or_decrease(source as u32, 0);
+    let offsets = graph.offsets;
+    while let Some((u, _)) = heap.pop() {
+        let ui = u as usize;
+        map.order[map.settled] = u;
+        map.settled += 1;
+        let du = map.dist[ui];
+        let ws = &graph.weights[ui];
+        for k in 0..8 {
+            let wk = ws[k];
+            if wk == NO_EDGE {
+                continue;
+            }
+            let v = (ui as isize + offsets[k]) as usize;
+            let nd = du + wk;
+            if nd < map.dist[v] {
+                map.dist[v] = nd;
+                map.parent[v] = u;
+                heap.push_or_decrease(v as u32, nd.to_bits());
+            }
+        }
+    }
+}
+
+/// A graph in compressed sparse row form: the edges of node `u` are
+/// `targets[offsets[u]..offsets[u + 1]]` with `weights` alike.
+#[derive(Debug, Clone, Default)]
+pub struct Csr {
+    /// Row starts, `nodes + 1` entries.
+    pub offsets: Vec<usize>,
+    /// Edge targets.
+    pub targets: Vec<u32>,
+    /// Non-negative edge weights.
+    pub weights: Vec<f32>,
+}
+
+impl Csr {
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// The grid graph's edges in CSR form (for tests and benchmarks; allocates).
+    pub fn from_grid(graph: &Graph) -> Csr {
+        let n = graph.width * graph.height;
+        let mut csr = Csr { offsets: Vec::with_capacity(n + 1), ..Default::default() };
+        csr.offsets.push(0);
+        for i in 0..n {
+            let (x, y) = (i % graph.width, i / graph.width);
+            let inside = x >= graph.roi.x0 && x < graph.roi.x1 && y >= graph.roi.y0 && y < graph.roi.y1;
+            if inside {
+                for k in 0..8 {
+                    let wk = graph.weights[i][k];
+                    if wk != NO_EDGE {
+                        csr.targets.push(graph.neighbour(i, k) as u32);
+                        csr.weights.push(wk);
+                    }
+                }
+            }
+            csr.offsets.push(csr.targets.len());
+        }
+        csr
+    }
+}
+
+/// Dijkstra on a CSR graph with the radix heap; `dist` gets `INFINITY` where unreached.
+pub fn geodesic_csr(csr: &Csr, source: usize, heap: &mut RadixHeap, dist: &mut [f32]) {
+    dist.fill(f32::INFINITY);
+    heap.reset_floor();
+    dist[source] = 0.0;
+    heap.push_or_decrease(source as u32, 0);
+    while let Some((u, _)) = heap.pop() {
+        let u = u as usize;
+        let du = dist[u];
+        for e in csr.offsets[u]..csr.offsets[u + 1] {
+            let v = csr.targets[e] as usize;
+            let nd = du + csr.weights[e];
+            if nd < dist[v] {
+                dist[v] = nd;
+                heap.push_or_decrease(v as u32, nd.to_bits());
+            }
+        }
+    }
+}
+
+/// Plain reference implementations, for tests and benchmarks.
+pub mod reference {
+    use super::Csr;
+    use std::cmp::Ordering;
+    use std::collections::BinaryHeap;
+
+    #[derive(PartialEq)]
+    struct Item(f32, u32);
+    impl Eq for Item {}
+    impl PartialOrd for Item {
+        fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    impl Ord for Item {
+        fn cmp(&self, o: &Self) -> Ordering {
+            o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+        }
+    }
+
+    /// Textbook Dijkstra with std's binary heap and lazy deletion.
+    pub fn dijkstra(csr: &Csr, source: usize) -> Vec<f32> {
+        let mut dist = vec![f32::INFINITY; csr.nodes()];
+        let mut heap = BinaryHeap::new();
+        dist[source] = 0.0;
+        heap.push(Item(0.0, source as u32));
+        while let Some(Item(d, u)) = heap.pop() {
+            let u = u as usize;
+            if d > dist[u] {
+                continue;
+            }
+            for e in csr.offsets[u]..csr.offsets[u + 1] {
+                let v = csr.targets[e] as usize;
+                let nd = d + csr.weights[e];
+                if nd < dist[v] {
+                    dist[v] = nd;
+                    heap.push(Item(nd, v as u32));
+                }
+            }
+        }
+        dist
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn random_csr(n: usize, m: usize, seed: u64, int_weights: bool) -> Csr {
+        let mut s = seed | 1;
+        let mut rnd = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        let mut edges: Vec<(usize, usize, f32)> = (0..m)
+            .map(|_| {
+                let a = rnd() as usize % n;
+                let b = rnd() as usize % n;
+                let w = if int_weights { (rnd() % 4) as f32 } else { (rnd() % 100_000) as f32 * 1e-5 };
+                (a, b, w)
+            })
+            .collect();
+        let rev: Vec<_> = edges.iter().map(|&(a, b, w)| (b, a, w)).collect();
+        edges.extend(rev);
+        edges.sort_by_key(|e| e.0);
+        let mut csr = Csr::default();
+        csr.offsets.push(0);
+        let mut e = 0;
+        for u in 0..n {
+            while e < edges.len() && edges[e].0 == u {
+                csr.targets.push(edges[e].1 as u32);
+                csr.weights.push(edges[e].2);
+                e += 1;
+            }
+            csr.offsets.push(e);
+        }
+        csr
+    }
+
+    proptest! {
+        #[test]
+        fn radix_matches_binary_heap_on_random_graphs(n in 1usize..300, density in 0usize..6,
+                                                      seed in any::<u64>(), ints in any::<bool>()) {
+            let csr = random_csr(n, n * density, seed, ints);
+            let mut heap = RadixHeap::new(n);
+            let mut dist = vec![0.0; n];
+            let src = (seed as usize) % n;
+            geodesic_csr(&csr, src, &mut heap, &mut dist);
+            let want = reference::dijkstra(&csr, src);
+            prop_assert_eq!(dist, want);
+            prop_assert!(heap.is_empty());
+            // Reuse of the same heap gives the same answer again.
+            let mut again = vec![0.0; n];
+            geodesic_csr(&csr, src, &mut heap, &mut again);
+            prop_assert_eq!(again, reference::dijkstra(&csr, src));
+        }
+
+        #[test]
+        fn heap_pops_in_order(keys in proptest::collection::vec(0u32..1_000_000, 1..200)) {
+            let mut h = RadixHeap::new(keys.len());
+            for (i, &k) in keys.iter().enumerate() { h.push_or_decrease(i as u32, k); }
+            let mut sorted = keys.clone();
+            sorted.sort_unstable();
+            let mut got = Vec::new();
+            while let Some((_, k)) = h.pop() { got.push(k); }
+            prop_assert_eq!(got, sorted);
+        }
+    }
+}

@@ -1,0 +1,180 @@
+//! The surface graph of Eq. 1: 8-neighbour pixels joined where their 3D distance is
+//! under δ, weighted by that distance.
+//!
+//! The graph is stored on the implicit pixel grid: pixel `i` has eight candidate
+//! neighbours found by index arithmetic, and `weights[i][k]` is the edge weight to
+//! neighbour `k` ([`NEIGHBOURS`]) or [`NO_EDGE`]. Edges are symmetric:
+//! `weights[i][k] == weights[j][7 - k]` for `j` the `k`-th neighbour of `i`.
+
+use crate::preprocess::{Foreground, Roi};
+
+/// Weight of a missing edge.
+pub const NO_EDGE: f32 = f32::INFINITY;
+
+/// The eight neighbour offsets `(dx, dy)`; neighbour `7 - k` is the opposite of `k`.
+pub const NEIGHBOURS: [(isize, isize); 8] =
+    [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
+
+/// Settings of the graph stage.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct GraphConfig {
+    /// δ of Eq. 1: the largest 3D distance of an edge, metres. Default 0.05.
+    pub delta_m: f32,
+}
+
+impl Default for GraphConfig {
+    fn default() -> Self {
+        GraphConfig { delta_m: 0.05 }
+    }
+}
+
+/// The graph of one frame, on the pixel grid.
+#[derive(Debug, Clone)]
+pub struct Graph {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Index offsets of the eight neighbours.
+    pub offsets: [isize; 8],
+    /// Edge weights per pixel and neighbour, metres; [`NO_EDGE`] where none.
+    pub weights: Vec<[f32; 8]>,
+    /// Region whose weights are valid (the foreground's region of interest).
+    pub roi: Roi,
+    /// Number of directed edges (twice the undirected ones).
+    pub edges: usize,
+}
+
+impl Graph {
+    /// An empty graph for `width × height` frames.
+    pub fn new(width: usize, height: usize) -> Self {
+        let w = width as isize;
+        let mut offsets = [0isize; 8];
+        for (o, &(dx, dy)) in offsets.iter_mut().zip(NEIGHBOURS.iter()) {
+            *o = dy * w + dx;
+        }
+        Graph {
+            width,
+            height,
+            offsets,
+            weights: vec![[NO_EDGE; 8]; width * height],
+            roi: Roi::default(),
+            edges: 0,
+        }
+    }
+
+    /// The `k`-th neighbour of pixel `i` (caller guarantees it is inside the image).
+    #[inline]
+    pub fn neighbour(&self, i: usize, k: usize) -> usize {
+        (i as isize + self.offsets[k]) as usize
+    }
+
+    /// Removes the edge between `i` and its `k`-th neighbour, both directions.
+    #[inline]
+    pub fn cut(&mut self, i: usize, k: usize) {
+        let j = self.neighbour(i, k);
+        if self.weights[i][k] != NO_EDGE {
+            self.edges -= 2;
+        }
+        self.weights[i][k] = NO_EDGE;
+        self.weights[j][7 - k] = NO_EDGE;
+    }
+}
+
+#[inline]
+fn dist3(a: [f32; 3], b: [f32; 3]) -> f32 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}
+
+/// Builds the graph of Eq. 1 over the foreground in one pass over its region.
+///
+/// Every foreground pixel gets all eight weights (missing edges as [`NO_EDGE`]);
+/// pixels outside the foreground are never read by later stages.
+pub fn build_graph(config: &GraphConfig, fg: &Foreground, graph: &mut Graph) {
+    let w = fg.width;
+    let delta = config.delta_m;
+    graph.roi = fg.roi;
+    graph.edges = 0;
+    let roi = fg.roi;
+    if roi.is_empty() {
+        return;
+    }
+    let mut edges = 0usize;
+    for y in roi.y0..roi.y1 {
+        for x in roi.x0..roi.x1 {
+            let i = y * w + x;
+            if !fg.is_fg(i) {
+                continue;
+            }
+            let p = fg.points[i];
+            let mut ws = [NO_EDGE; 8];
+            for k in 0..8 {
+                let j = (i as isize + graph.offsets[k]) as usize;
+                if fg.depth_m[j] > 0.0 {
+                    let d = dist3(p, fg.points[j]);
+                    if d < delta {
+                        ws[k] = d;
+                        edges += 1;
+                    }
+                }
+            }
+            graph.weights[i] = ws;
+        }
+    }
+    graph.edges = edges;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Intrinsics;
+    use crate::preprocess::{Preprocess, PreprocessConfig};
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The graph equals a brute-force reading of Eq. 1 over all pixel pairs.
+        #[test]
+        fn graph_matches_brute_force_eq1(seed in any::<u64>(), w in 4usize..24, h in 4usize..20,
+                                          delta in 0.005f32..0.2) {
+            let k = Intrinsics { width: w as u32, height: h as u32, fx: 30.0, fy: 30.0,
+                cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0 };
+            let mut s = seed | 1;
+            let depth: Vec<u16> = (0..w * h).map(|_| {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                if s % 5 == 0 { 0 } else { 1900 + (s >> 40) as u16 % 200 }
+            }).collect();
+            let cfg = PreprocessConfig { median: crate::preprocess::MedianKernel::Off, ..Default::default() };
+            let pre = Preprocess::new(cfg, w, h, 0.001, k.projection(), None);
+            let mut fg = Foreground::new(w, h);
+            pre.run(&depth, &mut fg);
+            let mut g = Graph::new(w, h);
+            build_graph(&GraphConfig { delta_m: delta }, &fg, &mut g);
+            let mut count = 0;
+            for a in 0..w * h {
+                for b in 0..w * h {
+                    let (ax, ay, bx, by) = (a % w, a / w, b % w, b / w);
+                    let cheb = ax.abs_diff(bx).max(ay.abs_diff(by));
+                    let expect = if a != b && cheb <= 1 && fg.is_fg(a) && fg.is_fg(b) {
+                        let d = dist3(fg.points[a], fg.points[b]);
+                        (d < delta).then_some(d)
+                    } else { None };
+                    if cheb == 1 && fg.is_fg(a) {
+                        let kk = NEIGHBOURS.iter().position(|&(dx, dy)|
+                            bx as isize - ax as isize == dx && by as isize - ay as isize == dy).unwrap();
+                        let got = g.weights[a][kk];
+                        match expect {
+                            Some(d) => { prop_assert_eq!(got, d); count += 1; }
+                            None => prop_assert_eq!(got, NO_EDGE),
+                        }
+                    } else {
+                        prop_assert!(expect.is_none());
+                    }
+                }
+            }
+            prop_assert_eq!(count, g.edges);
+        }
+    }
+}

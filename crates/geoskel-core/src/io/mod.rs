@@ -1,0 +1,92 @@
+//! Reading and writing the formats of FORMATS.md: recording folders, ground truth and
+//! the JSON Lines pose stream.
+
+mod folder;
+mod groundtruth;
+mod posestream;
+
+pub use folder::{Frame, IntensityBuf, Recording};
+pub use groundtruth::{GroundTruth, GroundTruthReader, EXTREMITY_NAMES};
+pub use posestream::{write_pose_line, PoseStreamOptions};
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// Reads a 16-bit grayscale PNG into `out` (resized to fit), returning its size.
+///
+/// Fails with [`Error::Io`] if the file cannot be opened, [`Error::Decode`] if it is
+/// not a PNG and [`Error::PixelFormat`] if it is not 16-bit gray.
+pub fn read_png_u16(path: &Path, out: &mut Vec<u16>) -> Result<(u32, u32)> {
+    let img = decode(path)?;
+    match img {
+        Decoded::L16(w, h, v) => {
+            *out = v;
+            Ok((w, h))
+        }
+        other => Err(Error::PixelFormat {
+            path: path.to_path_buf(),
+            expected: "a 16-bit grayscale PNG",
+            got: other.describe(),
+        }),
+    }
+}
+
+pub(crate) enum Decoded {
+    L8(u32, u32, Vec<u8>),
+    L16(u32, u32, Vec<u16>),
+    Rgb8(u32, u32, Vec<u8>),
+    Other(String),
+}
+
+impl Decoded {
+    pub(crate) fn describe(&self) -> String {
+        match self {
+            Decoded::L8(..) => "8-bit grayscale".into(),
+            Decoded::L16(..) => "16-bit grayscale".into(),
+            Decoded::Rgb8(..) => "8-bit RGB".into(),
+            Decoded::Other(s) => s.clone(),
+        }
+    }
+}
+
+pub(crate) fn decode(path: &Path) -> Result<Decoded> {
+    use image::ImageDecoder;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let dec = image::codecs::png::PngDecoder::new(std::io::BufReader::new(file))
+        .map_err(|e| Error::Decode { path: path.to_path_buf(), message: e.to_string() })?;
+    let (w, h) = dec.dimensions();
+    if w == 0 || h == 0 || w > crate::camera::MAX_IMAGE_SIDE || h > crate::camera::MAX_IMAGE_SIDE {
+        return Err(Error::Decode { path: path.to_path_buf(), message: format!("implausible image size {w}x{h}") });
+    }
+    let ct = dec.color_type();
+    let mut bytes = vec![0u8; dec.total_bytes() as usize];
+    let kind = match ct {
+        image::ColorType::L8 | image::ColorType::L16 | image::ColorType::Rgb8 => ct,
+        other => {
+            return Ok(Decoded::Other(format!("{other:?}")));
+        }
+    };
+    dec.read_image(&mut bytes)
+        .map_err(|e| Error::Decode { path: path.to_path_buf(), message: e.to_string() })?;
+    Ok(match kind {
+        image::ColorType::L8 => Decoded::L8(w, h, bytes),
+        image::ColorType::Rgb8 => Decoded::Rgb8(w, h, bytes),
+        _ => Decoded::L16(w, h, bytes.chunks_exact(2).map(|c| u16::from_ne_bytes([c[0], c[1]])).collect()),
+    })
+}
+
+/// Writes a 16-bit grayscale PNG.
+pub fn write_png_u16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<()> {
+    let img = image::ImageBuffer::<image::Luma<u16>, &[u16]>::from_raw(width, height, data).ok_or(
+        Error::BufferLength { what: "png", expected: (width * height) as usize, got: data.len() },
+    )?;
+    img.save(path).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+}
+
+/// Writes an 8-bit RGB PNG.
+pub fn write_png_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<()> {
+    let img = image::ImageBuffer::<image::Rgb<u8>, &[u8]>::from_raw(width, height, data).ok_or(
+        Error::BufferLength { what: "png", expected: (width * height * 3) as usize, got: data.len() },
+    )?;
+    img.save(path).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+}

@@ -1,0 +1,397 @@
+//! Anatomical landmarks (paper, Section 3.5): extremities as the farthest points of the
+//! isolated regions beyond τ, their labels, and the secondary landmarks.
+
+use crate::geodesic::GeodesicMap;
+use crate::graph::{Graph, NO_EDGE};
+use crate::preprocess::Foreground;
+
+/// Most extremity candidates kept per frame (the largest ones win).
+pub const MAX_EXTREMITIES: usize = 16;
+
+/// Settings of landmark detection and labelling.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct LandmarkConfig {
+    /// A region beyond τ counts as a limb when its surface area is at least this, m².
+    /// Default 0.002 (4.5 cm × 4.5 cm).
+    pub min_area_m2: f32,
+    /// ... and when it reaches at least this far beyond τ, metres. Default 0.04.
+    pub min_extent_m: f32,
+    /// An extremity is the mean of its region's points within this geodesic distance
+    /// of the farthest one, metres. Default 0.01.
+    pub tip_band_m: f32,
+    /// Largest distance from a label's predicted position still matched, metres,
+    /// before speed and age are added. Default 0.15.
+    pub gate_m: f32,
+    /// Fastest extremity speed expected, m/s; grows the gate by `speed × dt × (1 +
+    /// frames unseen)`. Default 4.
+    pub gate_speed_m_per_s: f32,
+    /// Cap of the gate, metres. Default 0.8.
+    pub gate_max_m: f32,
+    /// Cost added to a label whose limb attaches on the wrong side of the body or at
+    /// the wrong end (arms above the centre, legs below), metres. Default 0.6.
+    pub side_penalty_m: f32,
+    /// How far past the body's midline an attachment may lie before the side penalty
+    /// applies, metres. Default 0.04.
+    pub side_margin_m: f32,
+    /// Half-width of the geodesic band whose points give a secondary landmark,
+    /// metres. Default 0.015.
+    pub section_band_m: f32,
+    /// Radius around the path point within which that band is averaged (limbs),
+    /// metres. Default 0.09.
+    pub limb_section_radius_m: f32,
+    /// The same for the chest. Default 0.15.
+    pub torso_section_radius_m: f32,
+}
+
+impl Default for LandmarkConfig {
+    fn default() -> Self {
+        LandmarkConfig {
+            min_area_m2: 0.002,
+            min_extent_m: 0.04,
+            tip_band_m: 0.01,
+            gate_m: 0.15,
+            gate_speed_m_per_s: 4.0,
+            gate_max_m: 0.8,
+            side_penalty_m: 0.6,
+            side_margin_m: 0.04,
+            section_band_m: 0.015,
+            limb_section_radius_m: 0.09,
+            torso_section_radius_m: 0.15,
+        }
+    }
+}
+
+/// One isolated region beyond τ and its farthest point.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Extremity {
+    /// The farthest pixel.
+    pub node: u32,
+    /// Its geodesic distance from the centre, metres.
+    pub dist: f32,
+    /// The extremity point (mean of the tip band), camera frame.
+    pub pos: [f32; 3],
+    /// Where the region joins the body: the point at geodesic distance τ on the
+    /// shortest path from the tip to the centre.
+    pub attach: [f32; 3],
+    /// Surface area of the region, m².
+    pub area_m2: f32,
+}
+
+/// The extremity candidates of one frame (fixed capacity).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Extremities {
+    /// Candidates, `items[..len]`.
+    pub items: [Extremity; MAX_EXTREMITIES],
+    /// Number of candidates.
+    pub len: usize,
+}
+
+impl Extremities {
+    /// The candidates.
+    pub fn as_slice(&self) -> &[Extremity] {
+        &self.items[..self.len]
+    }
+}
+
+/// Scratch buffers of the region labelling.
+#[derive(Debug, Clone)]
+pub struct ComponentScratch {
+    stamp: Vec<u32>,
+    pass: u32,
+    stack: Vec<u32>,
+    members: Vec<u32>,
+}
+
+impl ComponentScratch {
+    /// Buffers for `n` pixels.
+    pub fn new(n: usize) -> Self {
+        ComponentScratch {
+            stamp: vec![0; n],
+            pass: 0,
+            stack: Vec::with_capacity(n),
+            members: Vec::with_capacity(n),
+        }
+    }
+    fn next_pass(&mut self) -> u32 {
+        self.pass = self.pass.wrapping_add(1);
+        if self.pass == 0 {
+            self.stamp.fill(0);
+            self.pass = 1;
+        }
+        self.pass
+    }
+}
+
+/// Pixel area in m² of a pixel at depth z: (z / fx)(z / fy).
+#[inline]
+pub fn pixel_area(z: f32, inv_fx: f32, inv_fy: f32) -> f32 {
+    z * z * inv_fx * inv_fy
+}
+
+/// The point on the shortest path from `node` toward the source where the geodesic
+/// distance first drops to `target` or below.
+pub fn walk_to(map: &GeodesicMap, mut node: u32, target: f32) -> u32 {
+    // Parent pointers strictly decrease the distance, so this ends at the source.
+    while map.dist[node as usize] > target {
+        let p = map.parent[node as usize];
+        if p == node {
+            break;
+        }
+        node = p;
+    }
+    node
+}
+
+/// Finds the isolated regions of `{x : d(x) > τ}` and their farthest points.
+pub fn find_extremities(
+    config: &LandmarkConfig,
+    fg: &Foreground,
+    graph: &Graph,
+    map: &GeodesicMap,
+    tau: f32,
+    inv_f: (f32, f32),
+    scratch: &mut ComponentScratch,
+    out: &mut Extremities,
+) {
+    out.len = 0;
+    let pass = scratch.next_pass();
+    for &seed in map.reached() {
+        let s = seed as usize;
+        if map.dist[s] <= tau || scratch.stamp[s] == pass {
+            continue;
+        }
+        scratch.stamp[s] = pass;
+        scratch.stack.clear();
+        scratch.members.clear();
+        scratch.stack.push(seed);
+        let mut area = 0.0f32;
+        let mut far = seed;
+        let mut far_d = map.dist[s];
+        while let Some(u) = scratch.stack.pop() {
+            let ui = u as usize;
+            scratch.members.push(u);
+            area += pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
+            let du = map.dist[ui];
+            if du > far_d || (du == far_d && u < far) {
+                far_d = du;
+                far = u;
+            }
+            let ws = &graph.weights[ui];
+            for k in 0..8 {
+                if ws[k] == NO_EDGE {
+                    continue;
+                }
+                let v = graph.neighbour(ui, k);
+                if scratch.stamp[v] != pass && map.dist[v] > tau && map.dist[v].is_finite() {
+                    scratch.stamp[v] = pass;
+                    scratch.stack.push(v as u32);
+                }
+            }
+        }
+        if area < config.min_area_m2 || far_d - tau < config.min_extent_m {
+            continue;
+        }
+        // Tip: mean of the points within the tip band of the farthest.
+        let mut sum = [0.0f64; 3];
+        let mut n = 0usize;
+        for &m in &scratch.members {
+            if map.dist[m as usize] >= far_d - config.tip_band_m {
+                let p = fg.points[m as usize];
+                sum[0] += p[0] as f64;
+                sum[1] += p[1] as f64;
+                sum[2] += p[2] as f64;
+                n += 1;
+            }
+        }
+        let pos = [(sum[0] / n as f64) as f32, (sum[1] / n as f64) as f32, (sum[2] / n as f64) as f32];
+        let a = walk_to(map, far, tau);
+        let e = Extremity { node: far, dist: far_d, pos, attach: fg.points[a as usize], area_m2: area };
+        if out.len < MAX_EXTREMITIES {
+            out.items[out.len] = e;
+            out.len += 1;
+        } else {
+            // Replace the smallest when a larger one comes.
+            let (mi, m) = out
+                .items
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.area_m2.total_cmp(&b.1.area_m2))
+                .map(|(i, e)| (i, e.area_m2))
+                .unwrap_or((0, 0.0));
+            if e.area_m2 > m {
+                out.items[mi] = e;
+            }
+        }
+    }
+}
+
+/// Mean of the foreground points near pixel `node` (within `radius_m` in 3D) whose
+/// geodesic distance lies within `band_m` of the node's: a cross-section of the limb.
+pub fn section_centroid(
+    fg: &Foreground,
+    map: &GeodesicMap,
+    node: u32,
+    band_m: f32,
+    radius_m: f32,
+    f: (f32, f32),
+) -> [f32; 3] {
+    let w = fg.width;
+    let i = node as usize;
+    let p0 = fg.points[i];
+    let d0 = map.dist[i];
+    let (x0, y0) = (i % w, i / w);
+    let z = fg.depth_m[i].max(0.1);
+    let rx = ((radius_m * f.0 / z).ceil() as usize).max(1);
+    let ry = ((radius_m * f.1 / z).ceil() as usize).max(1);
+    let roi = fg.roi;
+    let (xa, xb) = (x0.saturating_sub(rx).max(roi.x0), (x0 + rx + 1).min(roi.x1));
+    let (ya, yb) = (y0.saturating_sub(ry).max(roi.y0), (y0 + ry + 1).min(roi.y1));
+    let r2 = radius_m * radius_m;
+    let mut sum = [0.0f64; 3];
+    let mut n = 0usize;
+    for y in ya..yb {
+        for x in xa..xb {
+            let j = y * w + x;
+            if !fg.is_fg(j) {
+                continue;
+            }
+            let dj = map.dist[j];
+            if !(dj >= d0 - band_m && dj <= d0 + band_m) {
+                continue;
+            }
+            let p = fg.points[j];
+            let d = [p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]];
+            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= r2 {
+                sum[0] += p[0] as f64;
+                sum[1] += p[1] as f64;
+                sum[2] += p[2] as f64;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return p0;
+    }
+    let n = n as f64;
+    [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32]
+}
+
+/// What the labeller remembers of each primary landmark (head, left hand, right hand,
+/// left foot, right foot).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LabelTracks {
+    /// Last position relative to the body centre.
+    pub offset: [[f32; 3]; 5],
+    /// Frames since last seen (0 = seen in the last frame).
+    pub age: [u32; 5],
+}
+
+impl LabelTracks {
+    /// Starts from labelled positions.
+    pub fn start(center: [f32; 3], pos: [[f32; 3]; 5]) -> Self {
+        let mut t = LabelTracks::default();
+        for l in 0..5 {
+            t.offset[l] = sub(pos[l], center);
+        }
+        t
+    }
+}
+
+#[inline]
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+fn norm(a: [f32; 3]) -> f32 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Whether the limb of label `l` attaches where that limb should: the head and arms
+/// above the centre, the legs below; left limbs on the person's left (+x for a person
+/// facing the camera). Returns a penalty, 0 when plausible.
+fn side_penalty(config: &LandmarkConfig, l: usize, e: &Extremity, center: [f32; 3]) -> f32 {
+    let a = sub(e.attach, center);
+    let m = config.side_margin_m;
+    let mut pen = 0.0;
+    let upper = l <= 2;
+    // y grows downwards.
+    if upper && a[1] > m || !upper && a[1] < -m {
+        pen += config.side_penalty_m;
+    }
+    match l {
+        1 | 3 if a[0] < -m => pen += config.side_penalty_m,
+        2 | 4 if a[0] > m => pen += config.side_penalty_m,
+        _ => {}
+    }
+    pen
+}
+
+/// Labels the candidates by matching them to the previous positions (Eq. 4), as a
+/// minimum-cost assignment with gates and anatomical side checks, so that a label
+/// that vanished for a while is picked up again by the region that appears near it.
+/// Returns, per label, the index of its candidate.
+pub fn assign_labels(
+    config: &LandmarkConfig,
+    ext: &Extremities,
+    center: [f32; 3],
+    tracks: &LabelTracks,
+    dt_s: f32,
+) -> [Option<usize>; 5] {
+    let n = ext.len.min(10);
+    let mut cost = [[f32::INFINITY; 10]; 5];
+    let mut gate = [0.0f32; 5];
+    for l in 0..5 {
+        let pred = [
+            center[0] + tracks.offset[l][0],
+            center[1] + tracks.offset[l][1],
+            center[2] + tracks.offset[l][2],
+        ];
+        let g = (config.gate_m + config.gate_speed_m_per_s * dt_s * (1.0 + tracks.age[l] as f32))
+            .min(config.gate_max_m);
+        gate[l] = g;
+        for d in 0..n {
+            let e = &ext.items[d];
+            let c = norm(sub(e.pos, pred));
+            if c <= g {
+                cost[l][d] = c + side_penalty(config, l, e, center);
+            }
+        }
+    }
+    // Depth-first search over assignments; leaving a label unassigned costs its gate.
+    let mut best = [None; 5];
+    let mut best_cost = f32::INFINITY;
+    let mut cur = [None; 5];
+    fn dfs(
+        l: usize,
+        used: u16,
+        acc: f32,
+        n: usize,
+        cost: &[[f32; 10]; 5],
+        gate: &[f32; 5],
+        cur: &mut [Option<usize>; 5],
+        best: &mut [Option<usize>; 5],
+        best_cost: &mut f32,
+    ) {
+        if acc >= *best_cost {
+            return;
+        }
+        if l == 5 {
+            *best_cost = acc;
+            *best = *cur;
+            return;
+        }
+        for d in 0..n {
+            if used & (1 << d) == 0 && cost[l][d].is_finite() {
+                cur[l] = Some(d);
+                dfs(l + 1, used | (1 << d), acc + cost[l][d], n, cost, gate, cur, best, best_cost);
+            }
+        }
+        cur[l] = None;
+        dfs(l + 1, used, acc + gate[l], n, cost, gate, cur, best, best_cost);
+    }
+    dfs(0, 0, 0.0, n, &cost, &gate, &mut cur, &mut best, &mut best_cost);
+    best
+}

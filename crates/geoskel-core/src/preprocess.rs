@@ -1,0 +1,527 @@
+//! Depth preprocessing (paper, Section 3.2): median filter, background subtraction,
+//! depth range limits and back-projection to 3D points, inside the region of interest
+//! that holds the person.
+
+use crate::camera::Projection;
+
+/// Median filter applied to the raw depth before segmentation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+pub enum MedianKernel {
+    /// No filtering.
+    Off,
+    /// 3×3 window.
+    K3,
+    /// 5×5 window.
+    K5,
+}
+
+impl MedianKernel {
+    /// Half the window side (0, 1 or 2).
+    pub fn radius(self) -> usize {
+        match self {
+            MedianKernel::Off => 0,
+            MedianKernel::K3 => 1,
+            MedianKernel::K5 => 2,
+        }
+    }
+}
+
+/// Settings of the preprocessing stage.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct PreprocessConfig {
+    /// Median window. Default 5×5, as in the paper.
+    pub median: MedianKernel,
+    /// Nearest accepted depth, metres. Default 0.4.
+    pub min_depth_m: f32,
+    /// Farthest accepted depth, metres. Default 6.0.
+    pub max_depth_m: f32,
+    /// A pixel is foreground when it is nearer than the background by more than
+    /// `background_tol_m + background_tol_per_m2 × z²` (the z² part follows the
+    /// depth quantisation of structured-light cameras). Default 0.03 m.
+    pub background_tol_m: f32,
+    /// See `background_tol_m`. Default 0.004 per metre².
+    pub background_tol_per_m2: f32,
+}
+
+impl Default for PreprocessConfig {
+    fn default() -> Self {
+        PreprocessConfig {
+            median: MedianKernel::K5,
+            min_depth_m: 0.4,
+            max_depth_m: 6.0,
+            background_tol_m: 0.03,
+            background_tol_per_m2: 0.004,
+        }
+    }
+}
+
+/// A rectangle of pixels, `x0..x1` × `y0..y1` (exclusive ends).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Roi {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
+
+impl Roi {
+    /// True when the rectangle holds no pixel.
+    pub fn is_empty(&self) -> bool {
+        self.x0 >= self.x1 || self.y0 >= self.y1
+    }
+    /// Number of pixels.
+    pub fn area(&self) -> usize {
+        if self.is_empty() {
+            0
+        } else {
+            (self.x1 - self.x0) * (self.y1 - self.y0)
+        }
+    }
+    /// The rectangle grown by `r` pixels on every side, clipped to `w × h`.
+    pub fn expanded(&self, r: usize, w: usize, h: usize) -> Roi {
+        if self.is_empty() {
+            return *self;
+        }
+        Roi {
+            x0: self.x0.saturating_sub(r),
+            y0: self.y0.saturating_sub(r),
+            x1: (self.x1 + r).min(w),
+            y1: (self.y1 + r).min(h),
+        }
+    }
+    /// The smallest rectangle holding both.
+    pub fn union(&self, o: &Roi) -> Roi {
+        if self.is_empty() {
+            return *o;
+        }
+        if o.is_empty() {
+            return *self;
+        }
+        Roi {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+}
+
+/// The foreground of one frame: filtered depth and 3D points of the person.
+///
+/// Buffers are full-frame and reused; only the region of interest (`roi`, grown by one
+/// pixel) is meaningful, everything there outside the foreground is zero.
+#[derive(Debug, Clone)]
+pub struct Foreground {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Median-filtered depth in the raw units (scratch of the filter).
+    pub filtered: Vec<u16>,
+    /// Foreground depth in metres, 0 where not foreground.
+    pub depth_m: Vec<f32>,
+    /// Camera-frame point of each foreground pixel (undefined elsewhere).
+    pub points: Vec<[f32; 3]>,
+    /// Bounding box of the foreground pixels (empty when there are none).
+    pub roi: Roi,
+    /// Number of foreground pixels.
+    pub count: usize,
+    /// Mean of the foreground points (zero when there are none).
+    pub centroid: [f32; 3],
+    /// Previous frame's cleared region, so that stale values never survive.
+    dirty: Roi,
+}
+
+impl Foreground {
+    /// Buffers for `width × height` frames.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        Foreground {
+            width,
+            height,
+            filtered: vec![0; n],
+            depth_m: vec![0.0; n],
+            points: vec![[0.0; 3]; n],
+            roi: Roi::default(),
+            count: 0,
+            centroid: [0.0; 3],
+            dirty: Roi::default(),
+        }
+    }
+
+    /// True when pixel `i` is foreground.
+    #[inline]
+    pub fn is_fg(&self, i: usize) -> bool {
+        self.depth_m[i] > 0.0
+    }
+}
+
+/// A min/max comparator network, applied lane-wise.
+#[derive(Debug, Clone)]
+pub struct SelectionNetwork {
+    pairs: Vec<(u8, u8)>,
+    n: usize,
+}
+
+impl SelectionNetwork {
+    /// A network whose wire `n / 2` ends with the median of `n` inputs: Batcher's
+    /// odd–even merge sort, restricted to `n` wires and pruned to the comparators the
+    /// median depends on.
+    pub fn median(n: usize) -> Self {
+        assert!((1..=64).contains(&n));
+        let mut p = 1usize;
+        while p < n {
+            p <<= 1;
+        }
+        let mut pairs = Vec::new();
+        // Batcher's odd-even merge sort, iterative form.
+        let mut k = 1;
+        while k < p {
+            let mut j = k;
+            while j >= 1 {
+                let mut i = j % k;
+                while i + j < p {
+                    for l in 0..j.min(p - i - j) {
+                        let a = i + l;
+                        let b = i + l + j;
+                        if a / (2 * k) == b / (2 * k) && b < n {
+                            pairs.push((a as u8, b as u8));
+                        }
+                    }
+                    i += 2 * j;
+                }
+                j /= 2;
+            }
+            k *= 2;
+        }
+        // Keep only comparators that can influence the median wire.
+        let mut needed = vec![false; n];
+        needed[n / 2] = true;
+        let mut kept = Vec::new();
+        for &(a, b) in pairs.iter().rev() {
+            if needed[a as usize] || needed[b as usize] {
+                needed[a as usize] = true;
+                needed[b as usize] = true;
+                kept.push((a, b));
+            }
+        }
+        kept.reverse();
+        SelectionNetwork { pairs: kept, n }
+    }
+
+    /// Number of comparators.
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// True for a network without comparators.
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// Applies the network to `LANES` independent inputs at once.
+    #[inline]
+    fn apply<const LANES: usize>(&self, v: &mut [[u16; LANES]]) {
+        for &(a, b) in &self.pairs {
+            let (a, b) = (a as usize, b as usize);
+            let (lo, hi) = if a < b {
+                let (x, y) = v.split_at_mut(b);
+                (&mut x[a], &mut y[0])
+            } else {
+                let (x, y) = v.split_at_mut(a);
+                (&mut y[0], &mut x[b])
+            };
+            for l in 0..LANES {
+                let mn = lo[l].min(hi[l]);
+                let mx = lo[l].max(hi[l]);
+                lo[l] = mn;
+                hi[l] = mx;
+            }
+        }
+    }
+}
+
+const LANES: usize = 16;
+
+/// Median filter of a 16-bit image inside `roi`, borders replicated; writes `out` only
+/// inside `roi`. All window samples count, zeros ("no measurement") included, as in
+/// OpenCV's `medianBlur`, so isolated pixels vanish and small holes close.
+pub fn median_filter(
+    net: &SelectionNetwork,
+    radius: usize,
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    out: &mut [u16],
+) {
+    let side = 2 * radius + 1;
+    debug_assert_eq!(net.n, side * side);
+    if roi.is_empty() {
+        return;
+    }
+    if radius == 0 {
+        for y in roi.y0..roi.y1 {
+            let r = y * width;
+            out[r + roi.x0..r + roi.x1].copy_from_slice(&src[r + roi.x0..r + roi.x1]);
+        }
+        return;
+    }
+    let mut lanes = [[0u16; LANES]; 25];
+    let lanes = &mut lanes[..side * side];
+    let clamp_x = |x: isize| x.clamp(0, width as isize - 1) as usize;
+    for y in roi.y0..roi.y1 {
+        let mut rows = [0usize; 5];
+        for (dy, r) in rows.iter_mut().enumerate().take(side) {
+            let yy = (y as isize + dy as isize - radius as isize).clamp(0, height as isize - 1);
+            *r = yy as usize * width;
+        }
+        let mut x = roi.x0;
+        while x < roi.x1 {
+            let n = LANES.min(roi.x1 - x);
+            let interior = x >= radius && x + LANES + radius <= width;
+            for dy in 0..side {
+                let row = &src[rows[dy]..rows[dy] + width];
+                for dx in 0..side {
+                    let lane = &mut lanes[dy * side + dx];
+                    if interior {
+                        let start = x + dx - radius;
+                        lane.copy_from_slice(&row[start..start + LANES]);
+                    } else {
+                        for (l, v) in lane.iter_mut().enumerate() {
+                            let xx = clamp_x(x as isize + l as isize + dx as isize - radius as isize);
+                            *v = row[xx];
+                        }
+                    }
+                }
+            }
+            net.apply(lanes);
+            let m = &lanes[net.n / 2];
+            let o = y * width + x;
+            out[o..o + n].copy_from_slice(&m[..n]);
+            x += LANES;
+        }
+    }
+}
+
+/// The preprocessing stage: owns its configuration, the filter network and the
+/// (filtered) background.
+#[derive(Debug, Clone)]
+pub struct Preprocess {
+    config: PreprocessConfig,
+    net: SelectionNetwork,
+    width: usize,
+    height: usize,
+    unit_m: f32,
+    proj: Projection,
+    /// Filtered background in metres (0 = unknown), empty when there is none.
+    background_m: Vec<f32>,
+}
+
+impl Preprocess {
+    /// Sets up the stage for `width × height` frames with depth unit `unit_m`.
+    /// `background` (raw units, `width × height`) is median-filtered once here.
+    pub fn new(
+        config: PreprocessConfig,
+        width: usize,
+        height: usize,
+        unit_m: f32,
+        proj: Projection,
+        background: Option<&[u16]>,
+    ) -> Self {
+        let r = config.median.radius();
+        let net = SelectionNetwork::median((2 * r + 1) * (2 * r + 1));
+        let background_m = match background {
+            Some(bg) => {
+                let mut f = vec![0u16; width * height];
+                let all = Roi { x0: 0, y0: 0, x1: width, y1: height };
+                median_filter(&net, r, bg, width, height, all, &mut f);
+                f.iter()
+                    .map(|&d| if d == 0 || d == u16::MAX { 0.0 } else { d as f32 * unit_m })
+                    .collect()
+            }
+            None => Vec::new(),
+        };
+        Preprocess { config, net, width, height, unit_m, proj, background_m }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PreprocessConfig {
+        &self.config
+    }
+
+    #[inline]
+    fn is_foreground(&self, i: usize, z: f32) -> bool {
+        let c = &self.config;
+        if !(z >= c.min_depth_m && z <= c.max_depth_m) {
+            return false;
+        }
+        if self.background_m.is_empty() {
+            return true;
+        }
+        let b = self.background_m[i];
+        b == 0.0 || b - z > c.background_tol_m + c.background_tol_per_m2 * z * z
+    }
+
+    /// Segments `depth` (raw units, `width × height`) into `out`.
+    ///
+    /// The outermost ring of pixels is never foreground, so that every foreground
+    /// pixel has eight neighbours inside the image.
+    pub fn run(&self, depth: &[u16], out: &mut Foreground) {
+        let (w, h) = (self.width, self.height);
+        debug_assert_eq!(depth.len(), w * h);
+        // Clear what the previous frame wrote.
+        let dirty = out.dirty;
+        if !dirty.is_empty() {
+            for y in dirty.y0..dirty.y1 {
+                out.depth_m[y * w + dirty.x0..y * w + dirty.x1].fill(0.0);
+            }
+        }
+        // Pass 1: bounding box of the raw foreground.
+        let mut raw = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+        for y in 1..h - 1 {
+            let row = &depth[y * w..y * w + w];
+            let mut first = usize::MAX;
+            let mut last = 0;
+            for x in 1..w - 1 {
+                let d = row[x];
+                if d != 0 && d != u16::MAX && self.is_foreground(y * w + x, d as f32 * self.unit_m) {
+                    first = first.min(x);
+                    last = x;
+                }
+            }
+            if first != usize::MAX {
+                raw.x0 = raw.x0.min(first);
+                raw.x1 = raw.x1.max(last + 1);
+                raw.y0 = raw.y0.min(y);
+                raw.y1 = y + 1;
+            }
+        }
+        out.roi = Roi::default();
+        out.count = 0;
+        out.centroid = [0.0; 3];
+        if raw.x0 == usize::MAX {
+            out.dirty = Roi::default();
+            return;
+        }
+        let r = self.config.median.radius();
+        let work = raw.expanded(r, w, h);
+        median_filter(&self.net, r, depth, w, h, work, &mut out.filtered);
+        // Pass 2: foreground on the filtered depth, inside the ring-free interior.
+        let inner = Roi { x0: work.x0.max(1), y0: work.y0.max(1), x1: work.x1.min(w - 1), y1: work.y1.min(h - 1) };
+        let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+        let mut sum = [0.0f64; 3];
+        let mut count = 0usize;
+        for y in inner.y0..inner.y1 {
+            for x in inner.x0..inner.x1 {
+                let i = y * w + x;
+                let d = out.filtered[i];
+                if d == 0 || d == u16::MAX {
+                    continue;
+                }
+                let z = d as f32 * self.unit_m;
+                if !self.is_foreground(i, z) {
+                    continue;
+                }
+                out.depth_m[i] = z;
+                let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
+                out.points[i] = p;
+                sum[0] += p[0] as f64;
+                sum[1] += p[1] as f64;
+                sum[2] += p[2] as f64;
+                count += 1;
+                roi.x0 = roi.x0.min(x);
+                roi.x1 = roi.x1.max(x + 1);
+                roi.y0 = roi.y0.min(y);
+                roi.y1 = roi.y1.max(y + 1);
+            }
+        }
+        out.dirty = inner;
+        if count == 0 {
+            return;
+        }
+        out.roi = roi;
+        out.count = count;
+        let n = count as f64;
+        out.centroid = [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32];
+    }
+}
+
+/// Plain reference implementations, for tests and benchmarks.
+pub mod reference {
+    /// Median of the `(2r+1)²` window around every pixel by sorting, borders replicated.
+    pub fn median_filter(src: &[u16], width: usize, height: usize, radius: usize) -> Vec<u16> {
+        let mut out = vec![0u16; width * height];
+        let mut win = Vec::new();
+        let r = radius as isize;
+        for y in 0..height as isize {
+            for x in 0..width as isize {
+                win.clear();
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let yy = (y + dy).clamp(0, height as isize - 1) as usize;
+                        let xx = (x + dx).clamp(0, width as isize - 1) as usize;
+                        win.push(src[yy * width + xx]);
+                    }
+                }
+                win.sort_unstable();
+                out[y as usize * width + x as usize] = win[win.len() / 2];
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn network_sizes_are_small() {
+        assert!(SelectionNetwork::median(9).len() <= 25);
+        assert!(SelectionNetwork::median(25).len() <= 160);
+    }
+
+    #[test]
+    fn network_selects_median_exhaustively_on_zero_one_inputs() {
+        // 0-1 principle: a comparator network selects correctly on all inputs iff on
+        // all 0-1 inputs.
+        let net = SelectionNetwork::median(9);
+        for bits in 0u32..(1 << 9) {
+            let mut v = [[0u16; 1]; 9];
+            for (i, x) in v.iter_mut().enumerate() {
+                x[0] = ((bits >> i) & 1) as u16;
+            }
+            let ones = bits.count_ones();
+            net.apply(&mut v);
+            assert_eq!(v[4][0], (ones >= 5) as u16);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn median_matches_sort_reference(
+            w in 3usize..40, h in 3usize..30, k5 in any::<bool>(), seed in any::<u64>(),
+            zeros in 0.0f64..0.5,
+        ) {
+            let mut s = seed | 1;
+            let src: Vec<u16> = (0..w * h).map(|_| {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                if (s % 1000) as f64 / 1000.0 < zeros { 0 } else { (s >> 20) as u16 % 5000 }
+            }).collect();
+            let r = if k5 { 2 } else { 1 };
+            let net = SelectionNetwork::median((2 * r + 1) * (2 * r + 1));
+            let mut out = vec![0u16; w * h];
+            median_filter(&net, r, &src, w, h, Roi { x0: 0, y0: 0, x1: w, y1: h }, &mut out);
+            prop_assert_eq!(out, reference::median_filter(&src, w, h, r));
+        }
+    }
+}

@@ -1,0 +1,485 @@
+//! The per-frame pipeline, top to bottom.
+
+use std::time::Instant;
+
+use crate::calibration::{self, BodyMeasures, CalibrationConfig, TPoseObservation, MAX_CALIBRATION_FRAMES};
+use crate::camera::{Intrinsics, Projection};
+use crate::error::{Error, Result};
+use crate::geodesic::{geodesic_grid, GeodesicMap, RadixHeap};
+use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
+use crate::landmarks::{
+    assign_labels, find_extremities, section_centroid, walk_to, ComponentScratch, Extremities, LabelTracks,
+    LandmarkConfig,
+};
+use crate::pose::{Landmark, Pose, TrackState, PRIMARY};
+use crate::preprocess::{Foreground, Preprocess, PreprocessConfig};
+
+/// Every setting of the tracker, one struct per stage.
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct TrackerConfig {
+    /// Median filter, segmentation.
+    pub preprocess: PreprocessConfig,
+    /// The graph of Eq. 1.
+    pub graph: GraphConfig,
+    /// Landmark detection and labelling.
+    pub landmarks: LandmarkConfig,
+    /// T-pose calibration.
+    pub calibration: CalibrationConfig,
+    /// Tracking-state rules.
+    pub state: StateConfig,
+}
+
+/// When the tracker declares a person present or lost.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct StateConfig {
+    /// Smallest foreground surface taken for a person, m². Default 0.12.
+    pub min_person_area_m2: f32,
+    /// A tracked person with fewer than two primary landmarks for this long is lost,
+    /// seconds. Default 0.5.
+    pub lost_after_s: f32,
+}
+
+impl Default for StateConfig {
+    fn default() -> Self {
+        StateConfig { min_person_area_m2: 0.12, lost_after_s: 0.5 }
+    }
+}
+
+/// An intensity image, pixel-aligned with the depth.
+#[derive(Debug, Clone, Copy)]
+pub enum Intensity<'a> {
+    /// 8-bit gray.
+    Gray8(&'a [u8]),
+    /// 16-bit gray (e.g. a time-of-flight amplitude).
+    Gray16(&'a [u16]),
+    /// 8-bit RGB, interleaved.
+    Rgb8(&'a [u8]),
+}
+
+impl Intensity<'_> {
+    fn values(&self) -> (usize, usize) {
+        match self {
+            Intensity::Gray8(v) => (v.len(), 1),
+            Intensity::Gray16(v) => (v.len(), 1),
+            Intensity::Rgb8(v) => (v.len(), 3),
+        }
+    }
+}
+
+/// The skeleton tracker.
+///
+/// `Tracker` is reusable scratch: [`Tracker::new`] sizes every buffer for the camera's
+/// resolution, and [`Tracker::track`] only reads and writes those buffers, so tracking
+/// allocates nothing per frame.
+///
+/// ```
+/// use geoskel_core::{Intrinsics, Pose, Tracker, TrackerConfig};
+/// let camera = Intrinsics { width: 64, height: 48, fx: 57.5, fy: 57.5, cx: 31.5, cy: 23.5,
+///                           depth_unit_m: 0.001, fps: 30.0 };
+/// let mut tracker = Tracker::new(TrackerConfig::default(), camera, None)?;
+/// let depth = vec![0u16; 64 * 48]; // an empty room
+/// let mut pose = Pose::default();
+/// for frame in 0..3 {
+///     tracker.track(&depth, None, frame * 33_333_333, &mut pose)?;
+///     assert_eq!(pose.state.as_str(), "calibrating");
+/// }
+/// # Ok::<(), geoskel_core::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    config: TrackerConfig,
+    camera: Intrinsics,
+    proj: Projection,
+    pre: Preprocess,
+    fg: Foreground,
+    graph: Graph,
+    heap: RadixHeap,
+    map: GeodesicMap,
+    comps: ComponentScratch,
+    ext: Extremities,
+    state: TrackState,
+    frame: u64,
+    last_stamp: Option<i64>,
+    center_node: Option<u32>,
+    obs: [TPoseObservation; MAX_CALIBRATION_FRAMES],
+    obs_len: usize,
+    measures: Option<BodyMeasures>,
+    tracks: LabelTracks,
+    weak_since_s: f32,
+}
+
+impl Tracker {
+    /// A tracker for `camera`, with an optional background depth image (raw units,
+    /// `width × height`).
+    ///
+    /// Fails with [`Error::Intrinsics`] for bad intrinsics, [`Error::BufferLength`]
+    /// for a background of the wrong size and [`Error::Config`] for a bad setting.
+    pub fn new(config: TrackerConfig, camera: Intrinsics, background: Option<&[u16]>) -> Result<Self> {
+        camera.validate()?;
+        validate_config(&config)?;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let n = w * h;
+        if let Some(bg) = background {
+            if bg.len() != n {
+                return Err(Error::BufferLength { what: "background", expected: n, got: bg.len() });
+            }
+        }
+        let proj = camera.projection();
+        let pre = Preprocess::new(config.preprocess.clone(), w, h, camera.depth_unit_m as f32, proj, background);
+        Ok(Tracker {
+            pre,
+            proj,
+            fg: Foreground::new(w, h),
+            graph: Graph::new(w, h),
+            heap: RadixHeap::new(n),
+            map: GeodesicMap::new(n),
+            comps: ComponentScratch::new(n),
+            ext: Extremities::default(),
+            state: TrackState::Calibrating,
+            frame: 0,
+            last_stamp: None,
+            center_node: None,
+            obs: [TPoseObservation::default(); MAX_CALIBRATION_FRAMES],
+            obs_len: 0,
+            measures: None,
+            tracks: LabelTracks::default(),
+            weak_since_s: 0.0,
+            config,
+            camera,
+        })
+    }
+
+    /// The camera it was made for.
+    pub fn camera(&self) -> &Intrinsics {
+        &self.camera
+    }
+    /// The configuration.
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+    /// The current state.
+    pub fn state(&self) -> TrackState {
+        self.state
+    }
+    /// The person's measures, once calibrated.
+    pub fn measures(&self) -> Option<&BodyMeasures> {
+        self.measures.as_ref()
+    }
+    /// The last frame's foreground (read-only view of the tracker's buffer).
+    pub fn foreground(&self) -> &Foreground {
+        &self.fg
+    }
+    /// The last frame's graph.
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+    /// The last frame's geodesic distance map from the centre.
+    pub fn geodesic(&self) -> &GeodesicMap {
+        &self.map
+    }
+    /// The pixel of the last frame's centre point.
+    pub fn center_pixel(&self) -> Option<u32> {
+        self.center_node
+    }
+
+    /// Forgets the person: back to calibrating.
+    pub fn reset(&mut self) {
+        self.state = TrackState::Calibrating;
+        self.obs_len = 0;
+        self.measures = None;
+        self.weak_since_s = 0.0;
+        self.last_stamp = None;
+    }
+
+    /// Tracks one frame: `depth` in the camera's depth units, `width × height`, row
+    /// major; `intensity` pixel-aligned with it. Writes the result to `out`.
+    ///
+    /// Fails with [`Error::BufferLength`] when a buffer does not match the camera's
+    /// size; the tracker's state is then unchanged.
+    pub fn track(&mut self, depth: &[u16], intensity: Option<Intensity<'_>>, stamp_ns: i64, out: &mut Pose) -> Result<()> {
+        let n = self.camera.pixels();
+        if depth.len() != n {
+            return Err(Error::BufferLength { what: "depth", expected: n, got: depth.len() });
+        }
+        if let Some(i) = intensity {
+            let (len, ch) = i.values();
+            if len != n * ch {
+                return Err(Error::BufferLength { what: "intensity", expected: n * ch, got: len });
+            }
+        }
+        let t0 = Instant::now();
+        let dt_s = match self.last_stamp {
+            Some(p) if stamp_ns > p => ((stamp_ns - p) as f64 * 1e-9).min(1.0) as f32,
+            _ => (1.0 / self.camera.fps) as f32,
+        };
+        self.last_stamp = Some(stamp_ns);
+        *out = Pose { frame: self.frame, stamp_ns, ..Pose::default() };
+        self.frame += 1;
+
+        // 1. Preprocessing.
+        self.pre.run(depth, &mut self.fg);
+        let t1 = Instant::now();
+        out.foreground_pixels = self.fg.count as u32;
+        let z = self.fg.centroid[2];
+        let area = self.fg.count as f32 * z * z * self.proj.inv_fx * self.proj.inv_fy;
+        let person = self.fg.count > 0 && area >= self.config.state.min_person_area_m2;
+
+        // 2. Graph.
+        build_graph(&self.config.graph, &self.fg, &mut self.graph);
+        let t2 = Instant::now();
+
+        // 3. Geodesic distances from the point nearest the centroid.
+        self.center_node = if person { self.nearest_to_centroid() } else { None };
+        if let Some(c) = self.center_node {
+            geodesic_grid(&self.graph, c as usize, &mut self.heap, &mut self.map);
+        } else {
+            self.map.settled = 0;
+        }
+        let t3 = Instant::now();
+        if std::env::var_os("GEOSKEL_DEBUG").is_some() {
+            if let Some(c) = self.center_node { eprintln!("center {:?} centroid {:?}", self.fg.points[c as usize], self.fg.centroid); }
+            if let Some(d) = std::env::var_os("GEOSKEL_DUMP") {
+                let bytes: Vec<u8> = self.map.dist.iter().zip(&self.fg.depth_m).flat_map(|(&d, &z)| (if z > 0.0 { d } else { -1.0 }).to_le_bytes()).collect();
+                std::fs::write(format!("{}/dist{}.f32", d.to_string_lossy(), self.frame), bytes).unwrap();
+            }
+            eprintln!("fg {} area {area} person {person} settled {} maxd {} edges {}", self.fg.count, self.map.settled, self.map.max_dist(), self.graph.edges);
+        }
+
+        // 4. Landmarks, by state.
+        match self.center_node {
+            None => {
+                self.obs_len = 0;
+                if self.state == TrackState::Tracking {
+                    self.state = TrackState::Lost;
+                }
+            }
+            Some(c) => {
+                let center = self.fg.points[c as usize];
+                out.landmarks[Landmark::Center as usize] = Some(center);
+                match self.state {
+                    TrackState::Calibrating | TrackState::Lost => self.seek_tpose(center, out),
+                    TrackState::Tracking => self.track_landmarks(center, dt_s, out),
+                }
+            }
+        }
+        let t4 = Instant::now();
+        out.state = self.state;
+        let us = |a: Instant, b: Instant| (b - a).as_micros().min(u32::MAX as u128) as u32;
+        out.timings.preprocess_us = us(t0, t1);
+        out.timings.graph_us = us(t1, t2);
+        out.timings.geodesic_us = us(t2, t3);
+        out.timings.landmarks_us = us(t3, t4);
+        out.timings.total_us = us(t0, Instant::now());
+        Ok(())
+    }
+
+    /// The interior foreground point nearest the centroid (`c` of Eq. 3).
+    fn nearest_to_centroid(&self) -> Option<u32> {
+        let fg = &self.fg;
+        let c = fg.centroid;
+        let roi = fg.roi;
+        let mut best = None;
+        let mut best_d = f32::INFINITY;
+        for y in roi.y0..roi.y1 {
+            for x in roi.x0..roi.x1 {
+                let i = y * fg.width + x;
+                // Only interior surface points (all eight edges): never a stray pixel.
+                if !fg.is_fg(i) || self.graph.weights[i].iter().any(|&w| w == NO_EDGE) {
+                    continue;
+                }
+                let p = fg.points[i];
+                let d = (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2);
+                if d < best_d {
+                    best_d = d;
+                    best = Some(i as u32);
+                }
+            }
+        }
+        best
+    }
+
+    fn extremities_at(&mut self, tau: f32) {
+        let inv = (self.proj.inv_fx, self.proj.inv_fy);
+        find_extremities(&self.config.landmarks, &self.fg, &self.graph, &self.map, tau, inv, &mut self.comps, &mut self.ext);
+    }
+
+    /// Looks for the T-pose by sweeping τ; calibrates after it has been held.
+    fn seek_tpose(&mut self, center: [f32; 3], out: &mut Pose) {
+        let cc = self.config.calibration.clone();
+        let max_d = self.map.max_dist();
+        let mut tau = cc.tau_min_m;
+        let mut low = None;
+        let mut high = 0.0;
+        let mut labels_at_low = None;
+        let mut ext_at_low = Extremities::default();
+        let top = cc.tau_max_m.min(max_d - self.config.landmarks.min_extent_m);
+        while tau <= top {
+            self.extremities_at(tau);
+            let lab = calibration::tpose_labels(&cc, &self.ext, center);
+            if std::env::var_os("GEOSKEL_DEBUG").is_some() {
+                eprintln!("tau {tau:.2} n {} ok {} {:?}", self.ext.len, lab.is_some(), self.ext.as_slice().iter().map(|e| (e.pos, e.area_m2)).collect::<Vec<_>>());
+            }
+            match (lab, low) {
+                (Some(l), None) => {
+                    low = Some(tau);
+                    high = tau;
+                    labels_at_low = Some(l);
+                    ext_at_low = self.ext;
+                }
+                (Some(_), Some(_)) => high = tau,
+                (None, Some(_)) => break,
+                (None, None) => {}
+            }
+            tau += cc.tau_step_m;
+        }
+        let (Some(low), Some(lab)) = (low, labels_at_low) else {
+            self.obs_len = 0;
+            return;
+        };
+        let mut pos = [[0.0f32; 3]; 5];
+        for l in 0..5 {
+            pos[l] = ext_at_low.items[lab[l]].pos;
+            out.landmarks[PRIMARY[l] as usize] = Some(pos[l]);
+        }
+        let feet = mid(pos[3], pos[4]);
+        let axis = sub(pos[0], feet);
+        let height = norm(axis);
+        let ob = TPoseObservation {
+            tau_low: low,
+            tau_high: high,
+            height_m: height,
+            span_m: norm(sub(pos[1], pos[2])),
+            center_height_m: dot(sub(center, feet), axis) / height.max(1e-6),
+            pos,
+        };
+        if self.state == TrackState::Lost && self.measures.is_some() {
+            // Known person back in the T-pose: resume.
+            self.tracks = LabelTracks::start(center, pos);
+            self.state = TrackState::Tracking;
+            self.weak_since_s = 0.0;
+            self.secondary(&ext_at_low, lab.map(Some), out);
+            return;
+        }
+        if self.obs_len < MAX_CALIBRATION_FRAMES {
+            self.obs[self.obs_len] = ob;
+            self.obs_len += 1;
+        }
+        let need = ((cc.hold_s as f64 * self.camera.fps).ceil() as usize).clamp(cc.min_frames.max(1), MAX_CALIBRATION_FRAMES);
+        if self.obs_len >= need {
+            let m = calibration::measure(&cc, &self.obs[..self.obs_len]);
+            self.measures = Some(m);
+            self.tracks = LabelTracks::start(center, pos);
+            self.state = TrackState::Tracking;
+            self.weak_since_s = 0.0;
+            self.obs_len = 0;
+            self.secondary(&ext_at_low, lab.map(Some), out);
+        }
+    }
+
+    fn track_landmarks(&mut self, center: [f32; 3], dt_s: f32, out: &mut Pose) {
+        let Some(m) = self.measures else {
+            self.state = TrackState::Calibrating;
+            return;
+        };
+        self.extremities_at(m.tau_m);
+        let lab = assign_labels(&self.config.landmarks, &self.ext, center, &self.tracks, dt_s);
+        let mut found = 0;
+        for l in 0..5 {
+            match lab[l] {
+                Some(d) => {
+                    let p = self.ext.items[d].pos;
+                    self.tracks.offset[l] = sub(p, center);
+                    self.tracks.age[l] = 0;
+                    out.landmarks[PRIMARY[l] as usize] = Some(p);
+                    found += 1;
+                }
+                None => self.tracks.age[l] = self.tracks.age[l].saturating_add(1),
+            }
+        }
+        if found < 2 {
+            self.weak_since_s += dt_s;
+            if self.weak_since_s >= self.config.state.lost_after_s {
+                self.state = TrackState::Lost;
+                return;
+            }
+        } else {
+            self.weak_since_s = 0.0;
+        }
+        let ext = self.ext;
+        self.secondary(&ext, lab, out);
+    }
+
+    /// Chest, elbows and knees at the person's geodesic distances from the centre,
+    /// hands and feet.
+    fn secondary(&mut self, ext: &Extremities, lab: [Option<usize>; 5], out: &mut Pose) {
+        let Some(m) = self.measures else { return };
+        let lc = &self.config.landmarks;
+        let f = (self.proj.fx, self.proj.fy);
+        let find = |e: usize, back: f32, radius: f32| {
+            let x = &ext.items[e];
+            let node = walk_to(&self.map, x.node, x.dist - back);
+            section_centroid(&self.fg, &self.map, node, lc.section_band_m, radius, f)
+        };
+        let r = lc.limb_section_radius_m;
+        let pairs = [
+            (1, Landmark::LeftElbow, m.hand_to_elbow_m),
+            (2, Landmark::RightElbow, m.hand_to_elbow_m),
+            (3, Landmark::LeftKnee, m.foot_to_knee_m),
+            (4, Landmark::RightKnee, m.foot_to_knee_m),
+        ];
+        for (l, lm, back) in pairs {
+            if let Some(e) = lab[l] {
+                out.landmarks[lm as usize] = Some(find(e, back, r));
+            }
+        }
+        if let Some(e) = lab[0] {
+            let x = &ext.items[e];
+            let node = walk_to(&self.map, x.node, m.center_to_chest_m);
+            out.landmarks[Landmark::Chest as usize] =
+                Some(section_centroid(&self.fg, &self.map, node, lc.section_band_m, lc.torso_section_radius_m, f));
+        }
+    }
+}
+
+fn validate_config(c: &TrackerConfig) -> Result<()> {
+    let pos = |field, v: f32| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(Error::Config { field, expected: "a finite value > 0", got: v as f64 })
+        }
+    };
+    pos("graph.delta_m", c.graph.delta_m)?;
+    pos("preprocess.max_depth_m", c.preprocess.max_depth_m)?;
+    pos("calibration.tau_step_m", c.calibration.tau_step_m)?;
+    pos("calibration.tau_max_m", c.calibration.tau_max_m)?;
+    if !(c.preprocess.min_depth_m >= 0.0 && c.preprocess.min_depth_m < c.preprocess.max_depth_m) {
+        return Err(Error::Config {
+            field: "preprocess.min_depth_m",
+            expected: "at least 0 and below max_depth_m",
+            got: c.preprocess.min_depth_m as f64,
+        });
+    }
+    Ok(())
+}
+
+#[inline]
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline]
+fn mid(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
+}
+#[inline]
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline]
+fn norm(a: [f32; 3]) -> f32 {
+    dot(a, a).sqrt()
+}

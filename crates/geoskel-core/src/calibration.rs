@@ -19,7 +19,7 @@ pub struct CalibrationConfig {
     /// Step of the τ sweep, metres. Default 0.01.
     pub tau_step_m: f32,
     /// τ is placed this fraction of the way into the interval of τ over which the five
-    /// extremities are separate. Default 0.3.
+    /// extremities are separate. Default 0.5.
     pub tau_position: f32,
     /// In the T-pose each hand is at least this far from the centre sideways, metres.
     /// Default 0.4.
@@ -43,7 +43,7 @@ impl Default for CalibrationConfig {
             tau_min_m: 0.10,
             tau_max_m: 1.0,
             tau_step_m: 0.01,
-            tau_position: 0.3,
+            tau_position: 0.5,
             min_hand_reach_m: 0.4,
             forearm_fraction: 0.577,
             shoulder_half_width_fraction: 0.105,

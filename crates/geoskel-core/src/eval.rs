@@ -76,7 +76,10 @@ fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
 
 impl Evaluator {
     /// Adds a frame with its ground truth (either part may be missing).
-    pub fn add(&mut self, pose: &Pose, joints: Option<&[[f32; 3]; 16]>, extremities: Option<&[[f32; 3]; 5]>) {
+    ///
+    /// Primary landmarks are scored against `extremities` where given (an extremity
+    /// of `None`, out of the camera's view, is not scored), else against the joints.
+    pub fn add(&mut self, pose: &Pose, joints: Option<&[[f32; 3]; 16]>, extremities: Option<&[Option<[f32; 3]>; 5]>) {
         self.frames += 1;
         if pose.state == TrackState::Tracking {
             self.tracked += 1;
@@ -92,7 +95,7 @@ impl Evaluator {
             let reference = match (primary, extremities, joints) {
                 (true, Some(e), _) => {
                     s.vs_extremity = true;
-                    Some(e[l - 1])
+                    e[l - 1]
                 }
                 (_, _, Some(j)) => Some(j[LANDMARK_JOINT[l]]),
                 _ => None,

@@ -22,11 +22,24 @@ pub const NEIGHBOURS: [(isize, isize); 8] =
 pub struct GraphConfig {
     /// δ of Eq. 1: the largest 3D distance of an edge, metres. Default 0.05.
     pub delta_m: f32,
+    /// δ is at least this many pixel footprints at the pair's depth
+    /// (`delta_px × (z₁ + z₂) / 2 / f`), so that surfaces seen at grazing angles by
+    /// low-resolution cameras stay connected. 0 gives Eq. 1's fixed δ. Default 5.
+    pub delta_px: f32,
 }
 
 impl Default for GraphConfig {
     fn default() -> Self {
-        GraphConfig { delta_m: 0.05 }
+        GraphConfig { delta_m: 0.05, delta_px: 5.0 }
+    }
+}
+
+impl GraphConfig {
+    /// The δ for two points at depths `za`, `zb`, with `inv_f` = 1 / the smaller focal
+    /// length.
+    #[inline]
+    pub fn delta_at(&self, za: f32, zb: f32, inv_f: f32) -> f32 {
+        self.delta_m.max(self.delta_px * 0.5 * (za + zb) * inv_f)
     }
 }
 
@@ -93,9 +106,8 @@ fn dist3(a: [f32; 3], b: [f32; 3]) -> f32 {
 ///
 /// Every foreground pixel gets all eight weights (missing edges as [`NO_EDGE`]);
 /// pixels outside the foreground are never read by later stages.
-pub fn build_graph(config: &GraphConfig, fg: &Foreground, graph: &mut Graph) {
+pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
     let w = fg.width;
-    let delta = config.delta_m;
     graph.roi = fg.roi;
     graph.edges = 0;
     let roi = fg.roi;
@@ -110,12 +122,14 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, graph: &mut Graph) {
                 continue;
             }
             let p = fg.points[i];
+            let zi = fg.depth_m[i];
             let mut ws = [NO_EDGE; 8];
             for k in 0..8 {
                 let j = (i as isize + graph.offsets[k]) as usize;
-                if fg.depth_m[j] > 0.0 {
+                let zj = fg.depth_m[j];
+                if zj > 0.0 {
                     let d = dist3(p, fg.points[j]);
-                    if d < delta {
+                    if d < config.delta_at(zi, zj, inv_f) {
                         ws[k] = d;
                         edges += 1;
                     }
@@ -138,7 +152,7 @@ mod tests {
         /// The graph equals a brute-force reading of Eq. 1 over all pixel pairs.
         #[test]
         fn graph_matches_brute_force_eq1(seed in any::<u64>(), w in 4usize..24, h in 4usize..20,
-                                          delta in 0.005f32..0.2) {
+                                          delta in 0.005f32..0.2, delta_px in 0.0f32..10.0) {
             let k = Intrinsics { width: w as u32, height: h as u32, fx: 30.0, fy: 30.0,
                 cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0 };
             let mut s = seed | 1;
@@ -151,7 +165,9 @@ mod tests {
             let mut fg = Foreground::new(w, h);
             pre.run(&depth, &mut fg);
             let mut g = Graph::new(w, h);
-            build_graph(&GraphConfig { delta_m: delta }, &fg, &mut g);
+            let cfg = GraphConfig { delta_m: delta, delta_px };
+            let inv_f = 1.0 / 30.0;
+            build_graph(&cfg, &fg, inv_f, &mut g);
             let mut count = 0;
             for a in 0..w * h {
                 for b in 0..w * h {
@@ -159,7 +175,7 @@ mod tests {
                     let cheb = ax.abs_diff(bx).max(ay.abs_diff(by));
                     let expect = if a != b && cheb <= 1 && fg.is_fg(a) && fg.is_fg(b) {
                         let d = dist3(fg.points[a], fg.points[b]);
-                        (d < delta).then_some(d)
+                        (d < cfg.delta_at(fg.depth_m[a], fg.depth_m[b], inv_f)).then_some(d)
                     } else { None };
                     if cheb == 1 && fg.is_fg(a) {
                         let kk = NEIGHBOURS.iter().position(|&(dx, dy)|

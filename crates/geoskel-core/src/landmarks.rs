@@ -21,6 +21,9 @@ pub struct LandmarkConfig {
     /// An extremity is the mean of its region's points within this geodesic distance
     /// of the farthest one, metres. Default 0.01.
     pub tip_band_m: f32,
+    /// The tip is the farthest pixel with at least this many of its eight edges (a
+    /// silhouette pixel has at most five), where the region has one. Default 5.
+    pub tip_min_edges: usize,
     /// Largest distance from a label's predicted position still matched, metres,
     /// before speed and age are added. Default 0.15.
     pub gate_m: f32,
@@ -51,6 +54,7 @@ impl Default for LandmarkConfig {
             min_area_m2: 0.002,
             min_extent_m: 0.04,
             tip_band_m: 0.01,
+            tip_min_edges: 5,
             gate_m: 0.15,
             gate_speed_m_per_s: 4.0,
             gate_max_m: 0.8,
@@ -167,18 +171,27 @@ pub fn find_extremities(
         scratch.members.clear();
         scratch.stack.push(seed);
         let mut area = 0.0f32;
-        let mut far = seed;
-        let mut far_d = map.dist[s];
+        // The farthest point overall, and the farthest interior one (all eight edges
+        // present): silhouette pixels carry the most noise, so the tip is taken among
+        // interior pixels where the region has any.
+        let (mut far, mut far_d) = (seed, f32::NEG_INFINITY);
+        let (mut ifar, mut ifar_d) = (seed, f32::NEG_INFINITY);
         while let Some(u) = scratch.stack.pop() {
             let ui = u as usize;
             scratch.members.push(u);
             area += pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
             let du = map.dist[ui];
+            let ws = &graph.weights[ui];
             if du > far_d || (du == far_d && u < far) {
                 far_d = du;
                 far = u;
             }
-            let ws = &graph.weights[ui];
+            if (du > ifar_d || (du == ifar_d && u < ifar))
+                && ws.iter().filter(|&&w| w != NO_EDGE).count() >= config.tip_min_edges
+            {
+                ifar_d = du;
+                ifar = u;
+            }
             for k in 0..8 {
                 if ws[k] == NO_EDGE {
                     continue;
@@ -193,11 +206,16 @@ pub fn find_extremities(
         if area < config.min_area_m2 || far_d - tau < config.min_extent_m {
             continue;
         }
+        if ifar_d.is_finite() {
+            far = ifar;
+            far_d = ifar_d;
+        }
         // Tip: mean of the points within the tip band of the farthest.
         let mut sum = [0.0f64; 3];
         let mut n = 0usize;
         for &m in &scratch.members {
-            if map.dist[m as usize] >= far_d - config.tip_band_m {
+            let mi = m as usize;
+            if map.dist[mi] >= far_d - config.tip_band_m && map.dist[mi] <= far_d {
                 let p = fg.points[m as usize];
                 sum[0] += p[0] as f64;
                 sum[1] += p[1] as f64;

@@ -14,15 +14,29 @@ pub enum MedianKernel {
     K3,
     /// 5×5 window.
     K5,
+    /// 5×5 for images wider than [`AUTO_K5_MIN_WIDTH`] pixels (Kinect-class), 3×3
+    /// below (time of flight), so that the window spans a few centimetres on the body
+    /// either way and does not erode the thin limbs of low-resolution images.
+    Auto,
 }
 
+/// Narrowest image that [`MedianKernel::Auto`] filters with 5×5.
+pub const AUTO_K5_MIN_WIDTH: usize = 400;
+
 impl MedianKernel {
-    /// Half the window side (0, 1 or 2).
-    pub fn radius(self) -> usize {
+    /// Half the window side (0, 1 or 2) for images `width` pixels wide.
+    pub fn radius(self, width: usize) -> usize {
         match self {
             MedianKernel::Off => 0,
             MedianKernel::K3 => 1,
             MedianKernel::K5 => 2,
+            MedianKernel::Auto => {
+                if width > AUTO_K5_MIN_WIDTH {
+                    2
+                } else {
+                    1
+                }
+            }
         }
     }
 }
@@ -32,7 +46,7 @@ impl MedianKernel {
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "io", serde(default))]
 pub struct PreprocessConfig {
-    /// Median window. Default 5×5, as in the paper.
+    /// Median window. Default [`MedianKernel::Auto`].
     pub median: MedianKernel,
     /// Nearest accepted depth, metres. Default 0.4.
     pub min_depth_m: f32,
@@ -44,16 +58,27 @@ pub struct PreprocessConfig {
     pub background_tol_m: f32,
     /// See `background_tol_m`. Default 0.004 per metre².
     pub background_tol_per_m2: f32,
+    /// Flying-pixel filter: a pixel whose depth lies between those of two opposite
+    /// neighbours, more than this from each, is a mixture of two surfaces (as time-of-
+    /// flight cameras produce at depth edges) and is dropped; metres, 0 turns the
+    /// filter off. Default 0 (off: the median filter and the choice of interior tip
+    /// pixels already cope, and the filter thins grazing surfaces). A pixel on a ramp that continues past the
+    /// neighbours (a real surface seen at a grazing angle) is kept.
+    pub flying_pixel_jump_m: f32,
+    /// The flying-pixel jump is at least this many pixel footprints (z / f). Default 3.
+    pub flying_pixel_jump_px: f32,
 }
 
 impl Default for PreprocessConfig {
     fn default() -> Self {
         PreprocessConfig {
-            median: MedianKernel::K5,
+            median: MedianKernel::Auto,
             min_depth_m: 0.4,
             max_depth_m: 6.0,
             background_tol_m: 0.03,
             background_tol_per_m2: 0.004,
+            flying_pixel_jump_m: 0.0,
+            flying_pixel_jump_px: 3.0,
         }
     }
 }
@@ -320,6 +345,7 @@ pub struct Preprocess {
     width: usize,
     height: usize,
     unit_m: f32,
+    inv_f: f32,
     proj: Projection,
     /// Filtered background in metres (0 = unknown), empty when there is none.
     background_m: Vec<f32>,
@@ -336,7 +362,7 @@ impl Preprocess {
         proj: Projection,
         background: Option<&[u16]>,
     ) -> Self {
-        let r = config.median.radius();
+        let r = config.median.radius(width);
         let net = SelectionNetwork::median((2 * r + 1) * (2 * r + 1));
         let background_m = match background {
             Some(bg) => {
@@ -349,7 +375,8 @@ impl Preprocess {
             }
             None => Vec::new(),
         };
-        Preprocess { config, net, width, height, unit_m, proj, background_m }
+        let inv_f = proj.inv_fx.max(proj.inv_fy);
+        Preprocess { config, net, width, height, unit_m, inv_f, proj, background_m }
     }
 
     /// The configuration.
@@ -368,6 +395,44 @@ impl Preprocess {
         }
         let b = self.background_m[i];
         b == 0.0 || b - z > c.background_tol_m + c.background_tol_per_m2 * z * z
+    }
+
+    /// True when filtered pixel `i` (raw value `d`) sits on a ramp between two
+    /// opposite neighbours, far from both: a flying pixel. Needs `i` off the border.
+    #[inline]
+    fn is_flying(&self, f: &[u16], i: usize, d: u16) -> bool {
+        let jump = self.config.flying_pixel_jump_m;
+        if jump <= 0.0 {
+            return false;
+        }
+        let w = self.width;
+        let (x, y) = (i % w, i / w);
+        if x < 2 || y < 2 || x + 2 >= w || y + 2 >= self.height {
+            return false;
+        }
+        // The jump grows with the pixel footprint, so that steep but real surfaces
+        // (seen at grazing angles) are not taken for mixtures.
+        let z = d as f32 * self.unit_m;
+        let t = (jump.max(self.config.flying_pixel_jump_px * z * self.inv_f) / self.unit_m) as i32;
+        let d = d as i32;
+        let valid = |v: u16| v != 0 && v != u16::MAX;
+        for s in [1, w, w + 1, w - 1] {
+            let (za, zb) = (f[i - s], f[i + s]);
+            if !valid(za) || !valid(zb) {
+                continue;
+            }
+            let (da, db) = (za as i32 - d, d - zb as i32);
+            if (da > t && db > t) || (da < -t && db < -t) {
+                // A step between two flat sides, not a ramp that goes on.
+                let (zaa, zbb) = (f[i - 2 * s], f[i + 2 * s]);
+                let flat_a = !valid(zaa) || (zaa as i32 - za as i32).abs() <= t;
+                let flat_b = !valid(zbb) || (zb as i32 - zbb as i32).abs() <= t;
+                if flat_a && flat_b {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Segments `depth` (raw units, `width × height`) into `out`.
@@ -411,7 +476,7 @@ impl Preprocess {
             out.dirty = Roi::default();
             return;
         }
-        let r = self.config.median.radius();
+        let r = self.config.median.radius(w);
         let work = raw.expanded(r, w, h);
         median_filter(&self.net, r, depth, w, h, work, &mut out.filtered);
         // Pass 2: foreground on the filtered depth, inside the ring-free interior.
@@ -427,7 +492,7 @@ impl Preprocess {
                     continue;
                 }
                 let z = d as f32 * self.unit_m;
-                if !self.is_foreground(i, z) {
+                if !self.is_foreground(i, z) || self.is_flying(&out.filtered, i, d) {
                     continue;
                 }
                 out.depth_m[i] = z;

@@ -14,6 +14,9 @@ use crate::landmarks::{
 use crate::pose::{Landmark, Pose, TrackState, PRIMARY};
 use crate::preprocess::{Foreground, Preprocess, PreprocessConfig};
 
+/// τ multipliers tried when the person's τ leaves limbs joined.
+const RETRY_TAU_FACTORS: [f32; 2] = [1.12, 1.25];
+
 /// Every setting of the tracker, one struct per stage.
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
@@ -229,7 +232,7 @@ impl Tracker {
         let person = self.fg.count > 0 && area >= self.config.state.min_person_area_m2;
 
         // 2. Graph.
-        build_graph(&self.config.graph, &self.fg, &mut self.graph);
+        build_graph(&self.config.graph, &self.fg, self.proj.inv_fx.max(self.proj.inv_fy), &mut self.graph);
         let t2 = Instant::now();
 
         // 3. Geodesic distances from the point nearest the centroid.
@@ -240,15 +243,6 @@ impl Tracker {
             self.map.settled = 0;
         }
         let t3 = Instant::now();
-        if std::env::var_os("GEOSKEL_DEBUG").is_some() {
-            if let Some(c) = self.center_node { eprintln!("center {:?} centroid {:?}", self.fg.points[c as usize], self.fg.centroid); }
-            if let Some(d) = std::env::var_os("GEOSKEL_DUMP") {
-                let bytes: Vec<u8> = self.map.dist.iter().zip(&self.fg.depth_m).flat_map(|(&d, &z)| (if z > 0.0 { d } else { -1.0 }).to_le_bytes()).collect();
-                std::fs::write(format!("{}/dist{}.f32", d.to_string_lossy(), self.frame), bytes).unwrap();
-            }
-            eprintln!("fg {} area {area} person {person} settled {} maxd {} edges {}", self.fg.count, self.map.settled, self.map.max_dist(), self.graph.edges);
-        }
-
         // 4. Landmarks, by state.
         match self.center_node {
             None => {
@@ -277,22 +271,28 @@ impl Tracker {
         Ok(())
     }
 
-    /// The interior foreground point nearest the centroid (`c` of Eq. 3).
+    /// The point `c` of Eq. 3: the interior foreground pixel (one with all eight
+    /// edges, never a stray pixel) nearest, in the image, to where the centroid
+    /// projects. The centroid lies inside the body, behind the surface; choosing by
+    /// image position keeps `c` from jumping over the surface from frame to frame.
     fn nearest_to_centroid(&self) -> Option<u32> {
         let fg = &self.fg;
-        let c = fg.centroid;
+        let [cu, cv] = self.proj.pixel_from_camera(fg.centroid)?;
         let roi = fg.roi;
         let mut best = None;
         let mut best_d = f32::INFINITY;
         for y in roi.y0..roi.y1 {
+            let dv = y as f32 - cv;
+            if dv * dv >= best_d {
+                continue;
+            }
             for x in roi.x0..roi.x1 {
                 let i = y * fg.width + x;
-                // Only interior surface points (all eight edges): never a stray pixel.
                 if !fg.is_fg(i) || self.graph.weights[i].iter().any(|&w| w == NO_EDGE) {
                     continue;
                 }
-                let p = fg.points[i];
-                let d = (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2);
+                let du = x as f32 - cu;
+                let d = du * du + dv * dv;
                 if d < best_d {
                     best_d = d;
                     best = Some(i as u32);
@@ -320,9 +320,6 @@ impl Tracker {
         while tau <= top {
             self.extremities_at(tau);
             let lab = calibration::tpose_labels(&cc, &self.ext, center);
-            if std::env::var_os("GEOSKEL_DEBUG").is_some() {
-                eprintln!("tau {tau:.2} n {} ok {} {:?}", self.ext.len, lab.is_some(), self.ext.as_slice().iter().map(|e| (e.pos, e.area_m2)).collect::<Vec<_>>());
-            }
             match (lab, low) {
                 (Some(l), None) => {
                     low = Some(tau);
@@ -385,7 +382,20 @@ impl Tracker {
             self.state = TrackState::Calibrating;
             return;
         };
+        // Eq. 4's regions at the person's τ; where limbs stay joined (fewer than five
+        // regions), a slightly larger τ may still part them.
         self.extremities_at(m.tau_m);
+        if self.ext.len < 5 {
+            let first = self.ext;
+            let mut best = self.ext;
+            for f in RETRY_TAU_FACTORS {
+                self.extremities_at(m.tau_m * f);
+                if self.ext.len > best.len {
+                    best = self.ext;
+                }
+            }
+            self.ext = if best.len > first.len { best } else { first };
+        }
         let lab = assign_labels(&self.config.landmarks, &self.ext, center, &self.tracks, dt_s);
         let mut found = 0;
         for l in 0..5 {

@@ -17,8 +17,9 @@ pub struct GroundTruth {
     pub frame: u64,
     /// The sixteen joints, or `None` where the line has `"joints": null`.
     pub joints: Option<[[f32; 3]; 16]>,
-    /// The true extremity points (synthetic recordings), in [`EXTREMITY_NAMES`] order.
-    pub extremities: Option<[[f32; 3]; 5]>,
+    /// The true extremity points (synthetic recordings), in [`EXTREMITY_NAMES`] order;
+    /// `None` for one out of the camera's view.
+    pub extremities: Option<[Option<[f32; 3]>; 5]>,
 }
 
 /// A streaming reader of groundtruth.jsonl.
@@ -110,10 +111,12 @@ fn parse_line(line: &str) -> std::result::Result<GroundTruth, String> {
     let extremities = match v.get("extremities") {
         None | Some(serde_json::Value::Null) => None,
         Some(e) => {
-            let mut out = [[0.0f32; 3]; 5];
+            let mut out = [None; 5];
             for (i, name) in EXTREMITY_NAMES.iter().enumerate() {
                 let p = e.get(name).ok_or_else(|| format!("extremity `{name}` missing"))?;
-                out[i] = point(p, name)?;
+                if !p.is_null() {
+                    out[i] = Some(point(p, name)?);
+                }
             }
             Some(out)
         }

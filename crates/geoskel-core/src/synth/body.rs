@@ -131,6 +131,20 @@ pub struct Skeleton {
     pub(crate) prims: Vec<Prim>,
 }
 
+impl Skeleton {
+    /// The extremities, `None` where one projects outside `camera`'s image (with a
+    /// margin of 3 pixels) or lies behind it.
+    pub fn visible_extremities(&self, camera: &crate::Intrinsics) -> [Option<[f32; 3]>; 5] {
+        let p = camera.projection();
+        let m = 3.0;
+        self.extremities.map(|e| {
+            p.pixel_from_camera(e)
+                .filter(|uv| uv[0] >= m && uv[1] >= m && uv[0] <= camera.width as f32 - 1.0 - m && uv[1] <= camera.height as f32 - 1.0 - m)
+                .map(|_| e)
+        })
+    }
+}
+
 /// Where the person stands: floor under the camera at `camera_height_m`, the person's
 /// floor point at `(x, z)` in camera coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,6 +155,8 @@ pub struct Placement {
     pub x_m: f32,
     /// Distance of the person, metres.
     pub z_m: f32,
+    /// Downward tilt of the camera, radians.
+    pub pitch_rad: f32,
 }
 
 /// Builds the skeleton and shapes of `shape` in `pose`.
@@ -197,25 +213,25 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
         // Rotating about +X by a positive angle takes a downward vector backwards.
         let sd = rotate(td, kaxis, leg.bend_angle);
         let ankle = add(knee, scale(sd, l_sh));
-        let fwd = mat_vec(&yaw, [0.0, 0.0, 1.0]);
-        let mut fdir = normalize(sub(fwd, scale(sd, dot(fwd, sd))));
-        if norm(fdir) < 0.5 {
-            fdir = fwd;
-        }
+        // Feet stay flat (the ankle flexes), pointing forward.
+        let fdir = mat_vec(&yaw, [0.0, 0.0, 1.0]);
         local.knee[s] = knee;
         local.ankle[s] = ankle;
         local.shank_dir[s] = sd;
         local.foot_dir[s] = fdir;
     }
     // Keep the lower foot on the floor.
-    let sole = |s: usize| local.ankle[s][1] - ankle_h * (-local.shank_dir[s][1]).max(0.0);
+    let sole = |s: usize| local.ankle[s][1] - ankle_h;
     let lift = -sole(0).min(sole(1));
     local.translate([0.0, lift, 0.0]);
 
     // To camera coordinates: local (X left, Y up, Z forward, facing the camera) →
     // optical (x right, y down, z forward): x = X, y = cam_h - Y, z = dist - Z.
-    let cam = |p: V3| -> V3 { [p[0] + place.x_m, place.camera_height_m - p[1], place.z_m - p[2]] };
-    let cdir = |v: V3| -> V3 { [v[0], -v[1], -v[2]] };
+    // Then the camera's downward pitch: camera = R · level.
+    let (sp, cp) = place.pitch_rad.sin_cos();
+    let pitch = |v: V3| -> V3 { [v[0], cp * v[1] - sp * v[2], sp * v[1] + cp * v[2]] };
+    let cam = |p: V3| -> V3 { pitch([p[0] + place.x_m, place.camera_height_m - p[1], place.z_m - p[2]]) };
+    let cdir = |v: V3| -> V3 { pitch([v[0], -v[1], -v[2]]) };
     let torso_c: M3 = {
         // Columns of the torso frame in camera coordinates, as rows of cam → part.
         let x = cdir(mat_vec(&torso, [1.0, 0.0, 0.0]));
@@ -259,8 +275,9 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
     let hx = torso_c[0];
     let hz = normalize(cross(hx, hu));
     let head_axes = [hx, hu, hz];
-    push(Shape::Ellipsoid { c: j[HEAD], axes: head_axes, radii: [0.05 * h, 0.066 * h, 0.057 * h] }, Part::Head, j[HEAD], head_axes);
-    let head_top = add(j[HEAD], scale(hu, 0.066 * h));
+    let head_radii = [0.05 * h, 0.066 * h, 0.057 * h];
+    push(Shape::Ellipsoid { c: j[HEAD], axes: head_axes, radii: head_radii }, Part::Head, j[HEAD], head_axes);
+    let head_top = visible_top(j[HEAD], &head_axes, head_radii, hu);
     let mut ext = [head_top, [0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]];
     for s in 0..2 {
         let sh = cam(local.shoulder[s]);
@@ -284,15 +301,34 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
         let r_ft = 0.02 * h;
         push(Shape::Capsule { a: hip, b: kn, r: r_th }, Part::Leg, hip, torso_c);
         push(Shape::Capsule { a: kn, b: an, r: r_sh }, Part::Leg, kn, torso_c);
-        let sd = cdir(local.shank_dir[s]);
         let fd = cdir(local.foot_dir[s]);
-        let base = add(an, scale(sd, ankle_h - r_ft));
+        // Below the ankle (camera y is down).
+        let base = add(an, [0.0, ankle_h - r_ft, 0.0]);
         let heel = sub(base, scale(fd, 0.2 * foot_len));
         let toe = add(base, scale(fd, 0.8 * foot_len - r_ft));
         push(Shape::Capsule { a: heel, b: toe, r: r_ft }, Part::Foot, an, torso_c);
         ext[3 + s] = add(toe, scale(fd, r_ft));
     }
     Skeleton { joints: j, extremities: ext, prims }
+}
+
+/// The highest point, along `up`, of the ellipsoid's occluding contour as seen from
+/// the camera at the origin: the top of the head the camera can see (the crown itself
+/// is hidden from a camera below it).
+fn visible_top(c: V3, axes: &M3, radii: V3, up: V3) -> V3 {
+    // In the unit-sphere frame q = diag(1/r) axes (p - c), the contour seen from o is
+    // the circle q·o = 1 on |q| = 1; maximise g·q with g = diag(r) axes up.
+    let o = [-dot(axes[0], c) / radii[0], -dot(axes[1], c) / radii[1], -dot(axes[2], c) / radii[2]];
+    let g = [dot(axes[0], up) * radii[0], dot(axes[1], up) * radii[1], dot(axes[2], up) * radii[2]];
+    let oo = dot(o, o);
+    if oo <= 1.0 {
+        return add(c, scale(up, radii[1]));
+    }
+    let centre = scale(o, 1.0 / oo);
+    let gp = normalize(sub(g, scale(o, dot(g, o) / oo)));
+    let q = add(centre, scale(gp, (1.0 - 1.0 / oo).sqrt()));
+    // Back to camera coordinates: p = c + Σ axes[i] r_i q_i.
+    add(c, add(add(scale(axes[0], radii[0] * q[0]), scale(axes[1], radii[1] * q[1])), scale(axes[2], radii[2] * q[2])))
 }
 
 fn limb_dir(sign: f32, abd: f32, flex: f32) -> V3 {

@@ -9,7 +9,9 @@
 //! grows with z², dropouts along depth edges, RGB) and [`CameraProfile::TimeOfFlight`]
 //! (204×204, 40° field of view, 10 fps, Gaussian noise growing with z², flying pixels,
 //! a 16-bit amplitude image). Ground truth: the joints of FORMATS.md and the true
-//! extremity points (top of the head, tips of hands and feet).
+//! extremity points: the tips of hands and feet, and the top of the head as the camera
+//! can see it (the highest point of the head's occluding contour; from a camera below
+//! the head the crown itself is hidden).
 
 mod body;
 mod motion;

@@ -159,7 +159,7 @@ impl Motion {
                 p.arms[0] = arm(45.0, 10.0, 10.0, [0.0, 0.0, 1.0]);
             }
             Motion::ArmsRaised => {
-                let a = 90.0 + 70.0 * cyc(2.4);
+                let a = 90.0 + 40.0 * cyc(2.4);
                 p.arms[0] = arm(a, 5.0, 10.0, [0.0, 1.0, 0.5]);
                 p.arms[1] = arm(a, 5.0, 10.0, [0.0, 1.0, 0.5]);
             }
@@ -198,12 +198,12 @@ impl Motion {
             }
             Motion::StepSideways => {
                 let s = (2.0 * PI * t / 3.0).sin();
-                p.root[0] = 0.25 * s;
+                p.root[0] = 0.15 * s;
                 let phase = (2.0 * PI * t / 1.5).sin().max(0.0);
                 p.legs[0].abd = (7.0 + 12.0 * phase * (s >= 0.0) as i32 as f32) * DEG;
                 p.legs[1].abd = (7.0 + 12.0 * phase * (s < 0.0) as i32 as f32) * DEG;
-                p.arms[0] = arm(55.0, 5.0, 15.0, [0.0, 1.0, 0.3]);
-                p.arms[1] = arm(55.0, 5.0, 15.0, [0.0, 1.0, 0.3]);
+                p.arms[0] = arm(45.0, 5.0, 15.0, [0.0, 1.0, 0.3]);
+                p.arms[1] = arm(45.0, 5.0, 15.0, [0.0, 1.0, 0.3]);
             }
         }
         p

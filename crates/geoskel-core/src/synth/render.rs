@@ -62,10 +62,13 @@ pub struct Scene {
     pub body: BodyShape,
     /// What the person does.
     pub motion: Motion,
-    /// Camera height above the floor, metres (default 0.52 × body height).
+    /// Camera height above the floor, metres (default 0.55 × body height for Kinect,
+    /// 0.6 × for ToF).
     pub camera_height_m: f32,
     /// Distance of the person, metres (default so that the whole body is in view).
     pub distance_m: f32,
+    /// Downward tilt of the camera, radians (default 0 for Kinect, 4° for ToF).
+    pub pitch_rad: f32,
     /// Seed of the sensor noise.
     pub seed: u64,
     /// Render the sensor noise (off: ideal depth).
@@ -76,11 +79,12 @@ impl Scene {
     /// A scene with the default placement for the profile and body.
     pub fn new(profile: CameraProfile, body: BodyShape, motion: Motion) -> Scene {
         let h = body.height_m;
-        let distance_m = match profile {
-            CameraProfile::Kinect => 1.45 * h,
-            CameraProfile::TimeOfFlight => 1.6 * h,
+        // Far enough for the whole body (and raised arms) in the field of view.
+        let (distance_m, camera_height_m, pitch_deg) = match profile {
+            CameraProfile::Kinect => (1.6 * h, 0.55 * h, 0.0f32),
+            CameraProfile::TimeOfFlight => (1.7 * h, 0.6 * h, 4.0),
         };
-        Scene { profile, body, motion, camera_height_m: 0.52 * h, distance_m, seed: 7, noise: true }
+        Scene { profile, body, motion, camera_height_m, distance_m, pitch_rad: pitch_deg.to_radians(), seed: 7, noise: true }
     }
 
     /// Number of frames of the scripted sequence (its natural length).
@@ -90,7 +94,7 @@ impl Scene {
     }
 
     fn placement(&self) -> Placement {
-        Placement { camera_height_m: self.camera_height_m, x_m: 0.0, z_m: self.distance_m }
+        Placement { camera_height_m: self.camera_height_m, x_m: 0.0, z_m: self.distance_m, pitch_rad: self.pitch_rad }
     }
 
     /// The skeleton at frame `index`.
@@ -118,14 +122,15 @@ impl Scene {
         let mut shade = vec![0.0f32; w * h];
         let mut color = vec![[0.0f32; 3]; w * h];
         let prims: &[Prim] = sk.map(|s| s.prims.as_slice()).unwrap_or(&[]);
-        // Bounding rectangle of the body in the image.
-        let (mut u0, mut v0, mut u1, mut v1) = (w as f32, h as f32, 0.0f32, 0.0f32);
+        // Screen-space bounding rectangle of each shape.
+        let mut rects: Vec<[f32; 4]> = Vec::with_capacity(prims.len());
         for p in prims {
             let (c, r) = match p.shape {
                 Shape::Capsule { a, b, r } => (scale(add(a, b), 0.5), 0.5 * body::norm(sub(a, b)) + r),
                 Shape::Ellipsoid { c, radii, .. } => (c, radii[0].max(radii[1]).max(radii[2])),
             };
             if c[2] - r <= 0.05 {
+                rects.push([f32::NEG_INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::INFINITY]);
                 continue;
             }
             let zn = c[2] - r;
@@ -133,44 +138,49 @@ impl Scene {
             let rv = r * k.fy as f32 / zn;
             let uc = k.fx as f32 * c[0] / c[2] + k.cx as f32;
             let vc = k.fy as f32 * c[1] / c[2] + k.cy as f32;
-            u0 = u0.min(uc - ru - 2.0);
-            u1 = u1.max(uc + ru + 2.0);
-            v0 = v0.min(vc - rv - 2.0);
-            v1 = v1.max(vc + rv + 2.0);
+            rects.push([uc - ru - 2.0, vc - rv - 2.0, uc + ru + 2.0, vc + rv + 2.0]);
         }
         let floor_y = self.camera_height_m;
+        let (sp, cp) = self.pitch_rad.sin_cos();
+        let to_cam = |v: V3| -> V3 { [v[0], cp * v[1] - sp * v[2], sp * v[1] + cp * v[2]] };
         let wall_z = self.distance_m + 1.6;
         for v in 0..h {
             for u in 0..w {
                 let d = normalize([(u as f32 - k.cx as f32) / k.fx as f32, (v as f32 - k.cy as f32) / k.fy as f32, 1.0]);
+                // The same ray in the level frame of the room (undo the pitch).
+                let dl = [d[0], cp * d[1] + sp * d[2], -sp * d[1] + cp * d[2]];
                 // Background: wall, floor, cabinet.
                 let mut best_t = f32::INFINITY;
                 let mut hit = Hit::default();
-                let t_wall = wall_z / d[2];
+                let t_wall = wall_z / dl[2];
                 if t_wall > 0.0 {
                     best_t = t_wall;
-                    let p = scale(d, t_wall);
-                    hit = Hit { n: [0.0, 0.0, -1.0], albedo: 0.55 + 0.25 * tex3(p, 11), color: [0.8, 0.78, 0.7] };
+                    let p = scale(dl, t_wall);
+                    hit = Hit { n: to_cam([0.0, 0.0, -1.0]), albedo: 0.55 + 0.25 * tex3(p, 11), color: [0.8, 0.78, 0.7] };
                 }
-                if d[1] > 1e-6 {
-                    let t = floor_y / d[1];
+                if dl[1] > 1e-6 {
+                    let t = floor_y / dl[1];
                     if t < best_t {
                         best_t = t;
-                        let p = scale(d, t);
-                        hit = Hit { n: [0.0, -1.0, 0.0], albedo: 0.35 + 0.2 * tex3(p, 12), color: [0.55, 0.45, 0.35] };
+                        let p = scale(dl, t);
+                        hit = Hit { n: to_cam([0.0, -1.0, 0.0]), albedo: 0.35 + 0.2 * tex3(p, 12), color: [0.55, 0.45, 0.35] };
                     }
                 }
                 let cab_min = [-1.6 - 0.25 * self.distance_m, floor_y - 1.0, self.distance_m + 0.6];
                 let cab_max = [-0.9 - 0.25 * self.distance_m, floor_y, self.distance_m + 1.2];
-                if let Some((t, n)) = ray_box(d, cab_min, cab_max) {
+                if let Some((t, n)) = ray_box(dl, cab_min, cab_max) {
                     if t < best_t {
                         best_t = t;
-                        let p = scale(d, t);
-                        hit = Hit { n, albedo: 0.5 + 0.3 * tex3(p, 13), color: [0.4, 0.5, 0.6] };
+                        let p = scale(dl, t);
+                        hit = Hit { n: to_cam(n), albedo: 0.5 + 0.3 * tex3(p, 13), color: [0.4, 0.5, 0.6] };
                     }
                 }
-                if (u as f32) >= u0 && (u as f32) <= u1 && (v as f32) >= v0 && (v as f32) <= v1 {
-                    for p in prims {
+                let (uf, vf) = (u as f32, v as f32);
+                for (p, rc) in prims.iter().zip(&rects) {
+                    if uf < rc[0] || uf > rc[2] || vf < rc[1] || vf > rc[3] {
+                        continue;
+                    }
+                    {
                         if let Some((t, n)) = ray_prim(d, &p.shape) {
                             if t < best_t {
                                 best_t = t;

@@ -51,12 +51,16 @@ pub fn write_recording(scene: &Scene, frames: usize, dir: &Path) -> Result<Synth
             pt(&mut gt, sk.joints[j]);
         }
         gt.push_str("}, \"extremities\": {");
+        let vis = sk.visible_extremities(&k);
         for (j, n) in crate::io::EXTREMITY_NAMES.iter().enumerate() {
             if j > 0 {
                 gt.push_str(", ");
             }
             let _ = write!(gt, "\"{n}\": ");
-            pt(&mut gt, sk.extremities[j]);
+            match vis[j] {
+                Some(p) => pt(&mut gt, p),
+                None => gt.push_str("null"),
+            }
         }
         gt.push_str("}}\n");
     }

@@ -1,0 +1,90 @@
+//! Prints the accuracy tables of the README: every scripted motion, both camera
+//! profiles, three body sizes.
+//!
+//! `cargo run --release -p geoskel-tests --bin evaluate [-- MOTION...]`
+
+use geoskel_core::pose::PRIMARY;
+use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
+use geoskel_core::LANDMARK_NAMES;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(|a| a == "--frames").unwrap_or(false) {
+        // evaluate --frames PROFILE BODY MOTION: per-frame errors of one sequence.
+        let profile = CameraProfile::from_name(&args[1]).expect("profile");
+        let body = match args[2].as_str() { "short" => BodyShape::SHORT, "tall" => BodyShape::TALL, _ => BodyShape::AVERAGE };
+        let scene = Scene::new(profile, body, Motion::from_name(&args[3]).expect("motion"));
+        let frames = geoskel_tests::render_all(&scene, scene.default_frames());
+        let r = geoskel_tests::track_frames(&scene, &frames, config());
+        for (p, f) in r.poses.iter().zip(&frames) {
+            let sk = f.skeleton.as_ref().unwrap();
+            let mut line = format!("{:3} {:<11}", p.frame, p.state.as_str());
+            for (i, l) in PRIMARY.iter().enumerate() {
+                let e = p.landmarks[*l as usize].map(|q| {
+                    let t = sk.extremities[i];
+                    (((q[0] - t[0]).powi(2) + (q[1] - t[1]).powi(2) + (q[2] - t[2]).powi(2)).sqrt() * 1000.0) as i32
+                });
+                line.push_str(&format!(" {:>5}", e.map(|v| v.to_string()).unwrap_or("-".into())));
+                if std::env::var_os("GEOSKEL_EVAL_OFFSETS").is_some() {
+                    if let Some(q) = p.landmarks[*l as usize] {
+                        let t = sk.extremities[i];
+                        line.push_str(&format!("({:.0},{:.0},{:.0})", 1000.0 * (q[0] - t[0]), 1000.0 * (q[1] - t[1]), 1000.0 * (q[2] - t[2])));
+                    }
+                }
+            }
+            println!("{line}");
+        }
+        return;
+    }
+    let motions: Vec<Motion> = if args.is_empty() {
+        Motion::ALL.to_vec()
+    } else {
+        args.iter().filter_map(|a| Motion::from_name(a)).collect()
+    };
+    println!("| profile | body | motion | tracked | head | left hand | right hand | left foot | right foot | primary mean error | secondary mean error |");
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let profiles: Vec<CameraProfile> = match std::env::var("GEOSKEL_EVAL_PROFILE") {
+        Ok(p) => CameraProfile::from_name(&p).into_iter().collect(),
+        Err(_) => CameraProfile::ALL.to_vec(),
+    };
+    for profile in profiles {
+        for body in BodyShape::ALL {
+            for &motion in &motions {
+                let scene = Scene::new(profile, body, motion);
+                let r = geoskel_tests::run_scene_with(&scene, config());
+                let e = &r.eval;
+                let mut cells = Vec::new();
+                let mut perr = 0.0;
+                for l in PRIMARY {
+                    let s = &e.landmarks[l as usize];
+                    cells.push(format!("{:.1}%", 100.0 * s.hit_rate()));
+                    perr += s.mean_err() / 5.0;
+                }
+                let serr: f64 = (6..11).map(|l| e.landmarks[l].mean_err()).sum::<f64>() / 5.0;
+                println!(
+                    "| {} | {:.2} m | {} | {:.1}% | {} | {:.1} mm | {:.1} mm |",
+                    profile.name(),
+                    body.height_m,
+                    motion.name(),
+                    100.0 * e.tracked_fraction(),
+                    cells.join(" | "),
+                    1000.0 * perr,
+                    1000.0 * serr
+                );
+                if std::env::var_os("GEOSKEL_EVAL_VERBOSE").is_some() {
+                    for (l, n) in LANDMARK_NAMES.iter().enumerate() {
+                        let s = &e.landmarks[l];
+                        eprintln!("   {n:<12} det {:>5.1}% hit {:>5.1}% err {:.1} mm", 100.0 * s.detected as f64 / s.frames.max(1) as f64, 100.0 * s.hit_rate(), 1000.0 * s.mean_err());
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn config() -> geoskel_core::TrackerConfig {
+    match std::env::var("GEOSKEL_EVAL_CONFIG") {
+        Ok(p) => serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("config json"),
+        Err(_) => Default::default(),
+    }
+}

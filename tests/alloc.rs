@@ -1,1 +1,89 @@
-//! placeholder
+//! `Tracker::track` allocates nothing after the first frame, in every state:
+//! calibrating, tracking, lost (no person) and back.
+
+use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
+use geoskel_core::{Pose, TrackState, Tracker, TrackerConfig};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn track_allocates_nothing_after_the_first_frame() {
+    for profile in CameraProfile::ALL {
+        let scene = Scene::new(profile, BodyShape::AVERAGE, Motion::Wave);
+        let k = profile.intrinsics();
+        let fps = k.fps as usize;
+        let bg = scene.render_background();
+        // Calibration, tracking, an empty room (lost), the person back in the T-pose.
+        let mut frames: Vec<Vec<u16>> = (0..2 * fps).map(|i| scene.render(i).depth).collect();
+        frames.extend(std::iter::repeat_n(bg.depth.clone(), fps));
+        frames.extend((0..fps / 2).map(|i| scene.render(i).depth));
+        let intensity = scene.render(0);
+        let mut tracker = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).unwrap();
+        let mut pose = Pose::default();
+        let mut states = Vec::with_capacity(frames.len());
+        tracker
+            .track(&frames[0], Some(intensity.intensity_view()), 0, &mut pose)
+            .unwrap();
+        ALLOCS.store(0, Ordering::SeqCst);
+        COUNTING.store(true, Ordering::SeqCst);
+        for (i, f) in frames.iter().enumerate().skip(1) {
+            let stamp = (i as f64 * 1e9 / k.fps) as i64;
+            tracker
+                .track(f, Some(intensity.intensity_view()), stamp, &mut pose)
+                .unwrap();
+            states.push(pose.state);
+        }
+        COUNTING.store(false, Ordering::SeqCst);
+        let n = ALLOCS.load(Ordering::SeqCst);
+        assert_eq!(
+            n,
+            0,
+            "{profile:?}: {n} allocations in {} tracked frames",
+            frames.len() - 1
+        );
+        for s in [
+            TrackState::Calibrating,
+            TrackState::Tracking,
+            TrackState::Lost,
+        ] {
+            assert!(
+                states.contains(&s),
+                "{profile:?}: state {s:?} never reached: {states:?}"
+            );
+        }
+        assert_eq!(
+            *states.last().unwrap(),
+            TrackState::Tracking,
+            "{profile:?}: not tracking again after the person came back"
+        );
+    }
+}

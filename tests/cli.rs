@@ -1,1 +1,157 @@
-//! placeholder
+//! The `track` command: output format, determinism, exit codes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The `track` binary built beside this test (cargo builds the workspace's binaries
+/// for its integration tests).
+fn track() -> Command {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join(format!("track{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        bin.exists(),
+        "expected the track binary at {}",
+        bin.display()
+    );
+    Command::new(bin)
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../fixtures")
+        .join(name)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("geoskel-cli-{}-{name}", std::process::id()))
+}
+
+#[test]
+fn pose_stream_follows_formats_md() {
+    let out = tmp("poses.jsonl");
+    let st = track()
+        .arg(fixture("tof_average_wave"))
+        .arg("--out")
+        .arg(&out)
+        .arg("-q")
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 50, "one line per input frame");
+    let mut tracking = 0;
+    for (i, l) in lines.iter().enumerate() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        assert_eq!(v["frame"], i);
+        assert_eq!(v["stamp_ns"], i as u64 * 100_000_000);
+        let state = v["state"].as_str().unwrap();
+        assert!(["calibrating", "tracking", "lost"].contains(&state));
+        tracking += (state == "tracking") as usize;
+        let lm = v["landmarks"].as_object().unwrap();
+        assert_eq!(lm.len(), 11);
+        for name in geoskel_core::LANDMARK_NAMES {
+            let p = &lm[name];
+            assert!(
+                p.is_null()
+                    || p.as_array()
+                        .unwrap()
+                        .iter()
+                        .all(|x| x.as_f64().unwrap().is_finite())
+            );
+        }
+        for k in [
+            "preprocess",
+            "graph",
+            "geodesic",
+            "landmarks",
+            "flow",
+            "ik",
+            "total",
+        ] {
+            assert!(v["timings_us"][k].is_u64(), "timings_us.{k}");
+        }
+    }
+    assert!(tracking >= 40, "only {tracking} frames tracked");
+}
+
+#[test]
+fn two_runs_write_identical_files() {
+    for fx in ["tof_average_wave", "kinect_short_kick"] {
+        let (a, b) = (tmp(&format!("{fx}-a.jsonl")), tmp(&format!("{fx}-b.jsonl")));
+        for o in [&a, &b] {
+            assert!(track()
+                .arg(fixture(fx))
+                .arg("--out")
+                .arg(o)
+                .args(["--no-timings", "-q"])
+                .status()
+                .unwrap()
+                .success());
+        }
+        let (x, y) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert!(!x.is_empty());
+        assert!(x == y, "{fx}: the two runs differ");
+        // With timings, everything but the timings is the same too.
+        let c = tmp(&format!("{fx}-c.jsonl"));
+        assert!(track()
+            .arg(fixture(fx))
+            .arg("--out")
+            .arg(&c)
+            .arg("-q")
+            .status()
+            .unwrap()
+            .success());
+        let strip = |t: &str| {
+            t.lines()
+                .map(|l| l.split(", \"timings_us\"").next().unwrap().to_string() + "}")
+                .collect::<Vec<_>>()
+        };
+        let with = std::fs::read_to_string(&c).unwrap();
+        let without: Vec<String> = String::from_utf8(x)
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect();
+        assert_eq!(strip(&with), without);
+    }
+}
+
+#[test]
+fn default_run_uses_the_bundled_fixture_and_prints_a_summary() {
+    let o = track().output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8(o.stdout).unwrap();
+    for want in [
+        "frames         50",
+        "tracked",
+        "time per frame median",
+        "head",
+        "left_hand",
+    ] {
+        assert!(s.contains(want), "summary lacks {want:?}:\n{s}");
+    }
+}
+
+#[test]
+fn failures_exit_nonzero_with_a_message() {
+    let o = track().arg("/nonexistent/rec").output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        e.contains("/nonexistent/rec") && e.contains("missing recording folder"),
+        "{e}"
+    );
+
+    let o = track()
+        .arg(fixture("tof_average_wave"))
+        .args(["--out", "/tmp/x.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8(o.stderr).unwrap().contains(".jsonl"));
+
+    let o = track().arg("--no-such-flag").output().unwrap();
+    assert!(!o.status.success());
+}

@@ -8,7 +8,10 @@ use geoskel_core::{Pose, Tracker, TrackerConfig};
 /// Renders frames `0..n` of `scene`, on up to two threads (rendering only; tracking
 /// stays single-threaded and in order).
 pub fn render_all(scene: &Scene, n: usize) -> Vec<RenderedFrame> {
-    let threads = std::thread::available_parallelism().map(|p| p.get()).unwrap_or(1).clamp(1, 2);
+    let threads = std::thread::available_parallelism()
+        .map(|p| p.get())
+        .unwrap_or(1)
+        .clamp(1, 2);
     let mut out: Vec<Option<RenderedFrame>> = (0..n).map(|_| None).collect();
     std::thread::scope(|s| {
         for (t, chunk) in out.chunks_mut(n.div_ceil(threads).max(1)).enumerate() {
@@ -32,7 +35,11 @@ pub struct SequenceResult {
 }
 
 /// Tracks pre-rendered frames of `scene` with `config`.
-pub fn track_frames(scene: &Scene, frames: &[RenderedFrame], config: TrackerConfig) -> SequenceResult {
+pub fn track_frames(
+    scene: &Scene,
+    frames: &[RenderedFrame],
+    config: TrackerConfig,
+) -> SequenceResult {
     let k = scene.profile.intrinsics();
     let bg = scene.render_background();
     let mut tracker = Tracker::new(config, k, Some(&bg.depth)).expect("tracker");
@@ -41,7 +48,9 @@ pub fn track_frames(scene: &Scene, frames: &[RenderedFrame], config: TrackerConf
     let mut pose = Pose::default();
     for (i, f) in frames.iter().enumerate() {
         let stamp = (i as f64 * 1e9 / k.fps).round() as i64;
-        tracker.track(&f.depth, Some(f.intensity_view()), stamp, &mut pose).expect("track");
+        tracker
+            .track(&f.depth, Some(f.intensity_view()), stamp, &mut pose)
+            .expect("track");
         let sk = f.skeleton.as_ref().expect("skeleton");
         eval.add(&pose, Some(&sk.joints), Some(&sk.visible_extremities(&k)));
         poses.push(pose);

@@ -12,7 +12,11 @@ fn main() {
     if args.first().map(|a| a == "--frames").unwrap_or(false) {
         // evaluate --frames PROFILE BODY MOTION: per-frame errors of one sequence.
         let profile = CameraProfile::from_name(&args[1]).expect("profile");
-        let body = match args[2].as_str() { "short" => BodyShape::SHORT, "tall" => BodyShape::TALL, _ => BodyShape::AVERAGE };
+        let body = match args[2].as_str() {
+            "short" => BodyShape::SHORT,
+            "tall" => BodyShape::TALL,
+            _ => BodyShape::AVERAGE,
+        };
         let scene = Scene::new(profile, body, Motion::from_name(&args[3]).expect("motion"));
         let frames = geoskel_tests::render_all(&scene, scene.default_frames());
         let r = geoskel_tests::track_frames(&scene, &frames, config());
@@ -22,13 +26,22 @@ fn main() {
             for (i, l) in PRIMARY.iter().enumerate() {
                 let e = p.landmarks[*l as usize].map(|q| {
                     let t = sk.extremities[i];
-                    (((q[0] - t[0]).powi(2) + (q[1] - t[1]).powi(2) + (q[2] - t[2]).powi(2)).sqrt() * 1000.0) as i32
+                    (((q[0] - t[0]).powi(2) + (q[1] - t[1]).powi(2) + (q[2] - t[2]).powi(2)).sqrt()
+                        * 1000.0) as i32
                 });
-                line.push_str(&format!(" {:>5}", e.map(|v| v.to_string()).unwrap_or("-".into())));
+                line.push_str(&format!(
+                    " {:>5}",
+                    e.map(|v| v.to_string()).unwrap_or("-".into())
+                ));
                 if std::env::var_os("GEOSKEL_EVAL_OFFSETS").is_some() {
                     if let Some(q) = p.landmarks[*l as usize] {
                         let t = sk.extremities[i];
-                        line.push_str(&format!("({:.0},{:.0},{:.0})", 1000.0 * (q[0] - t[0]), 1000.0 * (q[1] - t[1]), 1000.0 * (q[2] - t[2])));
+                        line.push_str(&format!(
+                            "({:.0},{:.0},{:.0})",
+                            1000.0 * (q[0] - t[0]),
+                            1000.0 * (q[1] - t[1]),
+                            1000.0 * (q[2] - t[2])
+                        ));
                     }
                 }
             }
@@ -47,12 +60,24 @@ fn main() {
         Ok(p) => CameraProfile::from_name(&p).into_iter().collect(),
         Err(_) => CameraProfile::ALL.to_vec(),
     };
+    // Per profile and landmark, over the motions without occlusion.
+    let mut agg: Vec<(CameraProfile, [geoskel_core::eval::LandmarkStats; 11])> = Vec::new();
     for profile in profiles {
+        let mut sums = [geoskel_core::eval::LandmarkStats::default(); 11];
         for body in BodyShape::ALL {
             for &motion in &motions {
                 let scene = Scene::new(profile, body, motion);
                 let r = geoskel_tests::run_scene_with(&scene, config());
                 let e = &r.eval;
+                if Motion::UNOCCLUDED.contains(&motion) {
+                    for (a, b) in sums.iter_mut().zip(&e.landmarks) {
+                        a.frames += b.frames;
+                        a.detected += b.detected;
+                        a.hits += b.hits;
+                        a.err_sum += b.err_sum;
+                        a.vs_extremity = b.vs_extremity;
+                    }
+                }
                 let mut cells = Vec::new();
                 let mut perr = 0.0;
                 for l in PRIMARY {
@@ -74,17 +99,59 @@ fn main() {
                 if std::env::var_os("GEOSKEL_EVAL_VERBOSE").is_some() {
                     for (l, n) in LANDMARK_NAMES.iter().enumerate() {
                         let s = &e.landmarks[l];
-                        eprintln!("   {n:<12} det {:>5.1}% hit {:>5.1}% err {:.1} mm", 100.0 * s.detected as f64 / s.frames.max(1) as f64, 100.0 * s.hit_rate(), 1000.0 * s.mean_err());
+                        eprintln!(
+                            "   {n:<12} det {:>5.1}% hit {:>5.1}% err {:.1} mm",
+                            100.0 * s.detected as f64 / s.frames.max(1) as f64,
+                            100.0 * s.hit_rate(),
+                            1000.0 * s.mean_err()
+                        );
                     }
                 }
             }
+        }
+        agg.push((profile, sums));
+    }
+    println!();
+    println!("Per landmark, motions without occlusion, three bodies:");
+    println!();
+    println!(
+        "| profile | landmark | compared with | frames | detected | within 60 mm | mean error |"
+    );
+    println!("|---|---|---|---:|---:|---:|---:|");
+    for (profile, sums) in &agg {
+        for (l, name) in LANDMARK_NAMES.iter().enumerate() {
+            let st = &sums[l];
+            if st.frames == 0 {
+                continue;
+            }
+            let (reference, hit) = if st.vs_extremity {
+                ("true extremity", format!("{:.1}%", 100.0 * st.hit_rate()))
+            } else {
+                (
+                    if l == 0 || l == 6 {
+                        "spine joint"
+                    } else {
+                        "joint centre"
+                    },
+                    "-".to_string(),
+                )
+            };
+            println!(
+                "| {} | {name} | {reference} | {} | {:.1}% | {hit} | {:.1} mm |",
+                profile.name(),
+                st.frames,
+                100.0 * st.detected as f64 / st.frames as f64,
+                1000.0 * st.mean_err()
+            );
         }
     }
 }
 
 fn config() -> geoskel_core::TrackerConfig {
     match std::env::var("GEOSKEL_EVAL_CONFIG") {
-        Ok(p) => serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("config json"),
+        Ok(p) => {
+            serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("config json")
+        }
         Err(_) => Default::default(),
     }
 }

@@ -91,7 +91,11 @@ pub struct BodyMeasures {
 /// Labels five extremities in T-pose geometry, if they form one: the head above the
 /// centre, the hands far out to the sides and above the centre, the feet below; left
 /// on the person's left (+x). Returns indices in label order.
-pub fn tpose_labels(config: &CalibrationConfig, ext: &Extremities, center: [f32; 3]) -> Option<[usize; 5]> {
+pub fn tpose_labels(
+    config: &CalibrationConfig,
+    ext: &Extremities,
+    center: [f32; 3],
+) -> Option<[usize; 5]> {
     if ext.len != 5 {
         return None;
     }
@@ -102,13 +106,24 @@ pub fn tpose_labels(config: &CalibrationConfig, ext: &Extremities, center: [f32;
     // The two hands are the two most lateral of the first four by height.
     let mut upper = [idx[0], idx[1], idx[2]];
     upper.sort_by(|&a, &b| {
-        (e[a].pos[0] - center[0]).abs().total_cmp(&(e[b].pos[0] - center[0]).abs()).then(a.cmp(&b))
+        (e[a].pos[0] - center[0])
+            .abs()
+            .total_cmp(&(e[b].pos[0] - center[0]).abs())
+            .then(a.cmp(&b))
     });
     let head = upper[0];
     let (h1, h2) = (upper[1], upper[2]);
-    let (lh, rh) = if e[h1].pos[0] > e[h2].pos[0] { (h1, h2) } else { (h2, h1) };
+    let (lh, rh) = if e[h1].pos[0] > e[h2].pos[0] {
+        (h1, h2)
+    } else {
+        (h2, h1)
+    };
     let (f1, f2) = (idx[3], idx[4]);
-    let (lf, rf) = if e[f1].pos[0] > e[f2].pos[0] { (f1, f2) } else { (f2, f1) };
+    let (lf, rf) = if e[f1].pos[0] > e[f2].pos[0] {
+        (f1, f2)
+    } else {
+        (f2, f1)
+    };
     let c = center;
     let hp = e[head].pos;
     let ok_head = hp[1] < c[1] - 0.2 && (hp[0] - c[0]).abs() < 0.2;
@@ -119,7 +134,8 @@ pub fn tpose_labels(config: &CalibrationConfig, ext: &Extremities, center: [f32;
         && e[rh].pos[1] < c[1]
         && e[lh].pos[1] > hp[1]
         && e[rh].pos[1] > hp[1];
-    let ok_feet = e[lf].pos[1] > c[1] + 0.4 && e[rf].pos[1] > c[1] + 0.4 && e[lf].pos[0] > e[rf].pos[0];
+    let ok_feet =
+        e[lf].pos[1] > c[1] + 0.4 && e[rf].pos[1] > c[1] + 0.4 && e[lf].pos[0] > e[rf].pos[0];
     (ok_head && ok_hands && ok_feet).then_some([head, lh, rh, lf, rf])
 }
 

@@ -65,12 +65,20 @@ impl Intrinsics {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::Intrinsics { field, expected, got: v })
+                Err(Error::Intrinsics {
+                    field,
+                    expected,
+                    got: v,
+                })
             }
         };
         positive("fx", self.fx, "a finite focal length > 0 pixels")?;
         positive("fy", self.fy, "a finite focal length > 0 pixels")?;
-        positive("depth_unit_m", self.depth_unit_m, "a finite unit > 0 metres")?;
+        positive(
+            "depth_unit_m",
+            self.depth_unit_m,
+            "a finite unit > 0 metres",
+        )?;
         positive("fps", self.fps, "a finite rate > 0 frames per second")?;
         for (field, v) in [("cx", self.cx), ("cy", self.cy)] {
             if !v.is_finite() || v.abs() > 4.0 * MAX_IMAGE_SIDE as f64 {
@@ -123,7 +131,11 @@ impl Projection {
     /// The camera-frame point of pixel `(u, v)` at depth `z` metres.
     #[inline]
     pub fn camera_from_pixel(&self, u: f32, v: f32, z: f32) -> [f32; 3] {
-        [(u - self.cx) * z * self.inv_fx, (v - self.cy) * z * self.inv_fy, z]
+        [
+            (u - self.cx) * z * self.inv_fx,
+            (v - self.cy) * z * self.inv_fy,
+            z,
+        ]
     }
 
     /// The pixel `(u, v)` a camera-frame point projects to (`None` behind the camera).

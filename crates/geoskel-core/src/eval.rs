@@ -79,7 +79,12 @@ impl Evaluator {
     ///
     /// Primary landmarks are scored against `extremities` where given (an extremity
     /// of `None`, out of the camera's view, is not scored), else against the joints.
-    pub fn add(&mut self, pose: &Pose, joints: Option<&[[f32; 3]; 16]>, extremities: Option<&[Option<[f32; 3]>; 5]>) {
+    pub fn add(
+        &mut self,
+        pose: &Pose,
+        joints: Option<&[[f32; 3]; 16]>,
+        extremities: Option<&[Option<[f32; 3]>; 5]>,
+    ) {
         self.frames += 1;
         if pose.state == TrackState::Tracking {
             self.tracked += 1;
@@ -124,19 +129,31 @@ impl Evaluator {
 
     /// The primary landmarks' smallest hit rate.
     pub fn min_primary_hit_rate(&self) -> f64 {
-        PRIMARY.iter().map(|&l| self.landmarks[l as usize].hit_rate()).fold(1.0, f64::min)
+        PRIMARY
+            .iter()
+            .map(|&l| self.landmarks[l as usize].hit_rate())
+            .fold(1.0, f64::min)
     }
 
     /// A table of the per-landmark figures.
     pub fn table(&self) -> String {
-        let mut s = String::from("landmark       reference   frames  detected  within 60 mm  mean error\n");
+        let mut s =
+            String::from("landmark       reference   frames  detected  within 60 mm  mean error\n");
         for (l, name) in LANDMARK_NAMES.iter().enumerate() {
             let st = &self.landmarks[l];
             if st.frames == 0 {
                 continue;
             }
-            let reference = if st.vs_extremity { "extremity" } else { "joint" };
-            let hit = if st.vs_extremity { format!("{:>11.1}%", 100.0 * st.hit_rate()) } else { format!("{:>12}", "-") };
+            let reference = if st.vs_extremity {
+                "extremity"
+            } else {
+                "joint"
+            };
+            let hit = if st.vs_extremity {
+                format!("{:>11.1}%", 100.0 * st.hit_rate())
+            } else {
+                format!("{:>12}", "-")
+            };
             s.push_str(&format!(
                 "{name:<14} {reference:<10} {:>7} {:>8.1}% {hit} {:>8.1} mm\n",
                 st.frames,

@@ -265,11 +265,15 @@ impl Csr {
     /// The grid graph's edges in CSR form (for tests and benchmarks; allocates).
     pub fn from_grid(graph: &Graph) -> Csr {
         let n = graph.width * graph.height;
-        let mut csr = Csr { offsets: Vec::with_capacity(n + 1), ..Default::default() };
+        let mut csr = Csr {
+            offsets: Vec::with_capacity(n + 1),
+            ..Default::default()
+        };
         csr.offsets.push(0);
         for i in 0..n {
             let (x, y) = (i % graph.width, i / graph.width);
-            let inside = x >= graph.roi.x0 && x < graph.roi.x1 && y >= graph.roi.y0 && y < graph.roi.y1;
+            let inside =
+                x >= graph.roi.x0 && x < graph.roi.x1 && y >= graph.roi.y0 && y < graph.roi.y1;
             if inside {
                 for k in 0..8 {
                     let wk = graph.weights[i][k];
@@ -366,7 +370,11 @@ mod tests {
             .map(|_| {
                 let a = rnd() as usize % n;
                 let b = rnd() as usize % n;
-                let w = if int_weights { (rnd() % 4) as f32 } else { (rnd() % 100_000) as f32 * 1e-5 };
+                let w = if int_weights {
+                    (rnd() % 4) as f32
+                } else {
+                    (rnd() % 100_000) as f32 * 1e-5
+                };
                 (a, b, w)
             })
             .collect();

@@ -12,8 +12,16 @@ use crate::preprocess::{Foreground, Roi};
 pub const NO_EDGE: f32 = f32::INFINITY;
 
 /// The eight neighbour offsets `(dx, dy)`; neighbour `7 - k` is the opposite of `k`.
-pub const NEIGHBOURS: [(isize, isize); 8] =
-    [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
+pub const NEIGHBOURS: [(isize, isize); 8] = [
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+    (-1, 0),
+    (1, 0),
+    (-1, 1),
+    (0, 1),
+    (1, 1),
+];
 
 /// Settings of the graph stage.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,7 +38,10 @@ pub struct GraphConfig {
 
 impl Default for GraphConfig {
     fn default() -> Self {
-        GraphConfig { delta_m: 0.05, delta_px: 5.0 }
+        GraphConfig {
+            delta_m: 0.05,
+            delta_px: 5.0,
+        }
     }
 }
 

@@ -223,9 +223,19 @@ pub fn find_extremities(
                 n += 1;
             }
         }
-        let pos = [(sum[0] / n as f64) as f32, (sum[1] / n as f64) as f32, (sum[2] / n as f64) as f32];
+        let pos = [
+            (sum[0] / n as f64) as f32,
+            (sum[1] / n as f64) as f32,
+            (sum[2] / n as f64) as f32,
+        ];
         let a = walk_to(map, far, tau);
-        let e = Extremity { node: far, dist: far_d, pos, attach: fg.points[a as usize], area_m2: area };
+        let e = Extremity {
+            node: far,
+            dist: far_d,
+            pos,
+            attach: fg.points[a as usize],
+            area_m2: area,
+        };
         if out.len < MAX_EXTREMITIES {
             out.items[out.len] = e;
             out.len += 1;
@@ -293,7 +303,11 @@ pub fn section_centroid(
         return p0;
     }
     let n = n as f64;
-    [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32]
+    [
+        (sum[0] / n) as f32,
+        (sum[1] / n) as f32,
+        (sum[2] / n) as f32,
+    ]
 }
 
 /// What the labeller remembers of each primary landmark (head, left hand, right hand,
@@ -404,12 +418,42 @@ pub fn assign_labels(
         for d in 0..n {
             if used & (1 << d) == 0 && cost[l][d].is_finite() {
                 cur[l] = Some(d);
-                dfs(l + 1, used | (1 << d), acc + cost[l][d], n, cost, gate, cur, best, best_cost);
+                dfs(
+                    l + 1,
+                    used | (1 << d),
+                    acc + cost[l][d],
+                    n,
+                    cost,
+                    gate,
+                    cur,
+                    best,
+                    best_cost,
+                );
             }
         }
         cur[l] = None;
-        dfs(l + 1, used, acc + gate[l], n, cost, gate, cur, best, best_cost);
+        dfs(
+            l + 1,
+            used,
+            acc + gate[l],
+            n,
+            cost,
+            gate,
+            cur,
+            best,
+            best_cost,
+        );
     }
-    dfs(0, 0, 0.0, n, &cost, &gate, &mut cur, &mut best, &mut best_cost);
+    dfs(
+        0,
+        0,
+        0.0,
+        n,
+        &cost,
+        &gate,
+        &mut cur,
+        &mut best,
+        &mut best_cost,
+    );
     best
 }

@@ -44,5 +44,5 @@ pub mod synth;
 
 pub use camera::{Intrinsics, Projection};
 pub use error::{Error, Result};
-pub use pose::{Landmark, Pose, TrackState, Timings, JOINT_NAMES, LANDMARK_NAMES};
+pub use pose::{Landmark, Pose, Timings, TrackState, JOINT_NAMES, LANDMARK_NAMES};
 pub use tracker::{Intensity, StateConfig, Tracker, TrackerConfig};

@@ -321,7 +321,8 @@ pub fn median_filter(
                         lane.copy_from_slice(&row[start..start + LANES]);
                     } else {
                         for (l, v) in lane.iter_mut().enumerate() {
-                            let xx = clamp_x(x as isize + l as isize + dx as isize - radius as isize);
+                            let xx =
+                                clamp_x(x as isize + l as isize + dx as isize - radius as isize);
                             *v = row[xx];
                         }
                     }
@@ -367,16 +368,36 @@ impl Preprocess {
         let background_m = match background {
             Some(bg) => {
                 let mut f = vec![0u16; width * height];
-                let all = Roi { x0: 0, y0: 0, x1: width, y1: height };
+                let all = Roi {
+                    x0: 0,
+                    y0: 0,
+                    x1: width,
+                    y1: height,
+                };
                 median_filter(&net, r, bg, width, height, all, &mut f);
                 f.iter()
-                    .map(|&d| if d == 0 || d == u16::MAX { 0.0 } else { d as f32 * unit_m })
+                    .map(|&d| {
+                        if d == 0 || d == u16::MAX {
+                            0.0
+                        } else {
+                            d as f32 * unit_m
+                        }
+                    })
                     .collect()
             }
             None => Vec::new(),
         };
         let inv_f = proj.inv_fx.max(proj.inv_fy);
-        Preprocess { config, net, width, height, unit_m, inv_f, proj, background_m }
+        Preprocess {
+            config,
+            net,
+            width,
+            height,
+            unit_m,
+            inv_f,
+            proj,
+            background_m,
+        }
     }
 
     /// The configuration.
@@ -450,14 +471,20 @@ impl Preprocess {
             }
         }
         // Pass 1: bounding box of the raw foreground.
-        let mut raw = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+        let mut raw = Roi {
+            x0: usize::MAX,
+            y0: usize::MAX,
+            x1: 0,
+            y1: 0,
+        };
         for y in 1..h - 1 {
             let row = &depth[y * w..y * w + w];
             let mut first = usize::MAX;
             let mut last = 0;
             for x in 1..w - 1 {
                 let d = row[x];
-                if d != 0 && d != u16::MAX && self.is_foreground(y * w + x, d as f32 * self.unit_m) {
+                if d != 0 && d != u16::MAX && self.is_foreground(y * w + x, d as f32 * self.unit_m)
+                {
                     first = first.min(x);
                     last = x;
                 }
@@ -480,8 +507,18 @@ impl Preprocess {
         let work = raw.expanded(r, w, h);
         median_filter(&self.net, r, depth, w, h, work, &mut out.filtered);
         // Pass 2: foreground on the filtered depth, inside the ring-free interior.
-        let inner = Roi { x0: work.x0.max(1), y0: work.y0.max(1), x1: work.x1.min(w - 1), y1: work.y1.min(h - 1) };
-        let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+        let inner = Roi {
+            x0: work.x0.max(1),
+            y0: work.y0.max(1),
+            x1: work.x1.min(w - 1),
+            y1: work.y1.min(h - 1),
+        };
+        let mut roi = Roi {
+            x0: usize::MAX,
+            y0: usize::MAX,
+            x1: 0,
+            y1: 0,
+        };
         let mut sum = [0.0f64; 3];
         let mut count = 0usize;
         for y in inner.y0..inner.y1 {
@@ -515,7 +552,11 @@ impl Preprocess {
         out.roi = roi;
         out.count = count;
         let n = count as f64;
-        out.centroid = [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32];
+        out.centroid = [
+            (sum[0] / n) as f32,
+            (sum[1] / n) as f32,
+            (sum[2] / n) as f32,
+        ];
     }
 }
 

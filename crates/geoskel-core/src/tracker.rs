@@ -2,14 +2,16 @@
 
 use std::time::Instant;
 
-use crate::calibration::{self, BodyMeasures, CalibrationConfig, TPoseObservation, MAX_CALIBRATION_FRAMES};
+use crate::calibration::{
+    self, BodyMeasures, CalibrationConfig, TPoseObservation, MAX_CALIBRATION_FRAMES,
+};
 use crate::camera::{Intrinsics, Projection};
 use crate::error::{Error, Result};
 use crate::geodesic::{geodesic_grid, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::landmarks::{
-    assign_labels, find_extremities, section_centroid, walk_to, ComponentScratch, Extremities, LabelTracks,
-    LandmarkConfig,
+    assign_labels, find_extremities, section_centroid, walk_to, ComponentScratch, Extremities,
+    LabelTracks, LandmarkConfig,
 };
 use crate::pose::{Landmark, Pose, TrackState, PRIMARY};
 use crate::preprocess::{Foreground, Preprocess, PreprocessConfig};
@@ -48,7 +50,10 @@ pub struct StateConfig {
 
 impl Default for StateConfig {
     fn default() -> Self {
-        StateConfig { min_person_area_m2: 0.12, lost_after_s: 0.5 }
+        StateConfig {
+            min_person_area_m2: 0.12,
+            lost_after_s: 0.5,
+        }
     }
 }
 
@@ -121,18 +126,33 @@ impl Tracker {
     ///
     /// Fails with [`Error::Intrinsics`] for bad intrinsics, [`Error::BufferLength`]
     /// for a background of the wrong size and [`Error::Config`] for a bad setting.
-    pub fn new(config: TrackerConfig, camera: Intrinsics, background: Option<&[u16]>) -> Result<Self> {
+    pub fn new(
+        config: TrackerConfig,
+        camera: Intrinsics,
+        background: Option<&[u16]>,
+    ) -> Result<Self> {
         camera.validate()?;
         validate_config(&config)?;
         let (w, h) = (camera.width as usize, camera.height as usize);
         let n = w * h;
         if let Some(bg) = background {
             if bg.len() != n {
-                return Err(Error::BufferLength { what: "background", expected: n, got: bg.len() });
+                return Err(Error::BufferLength {
+                    what: "background",
+                    expected: n,
+                    got: bg.len(),
+                });
             }
         }
         let proj = camera.projection();
-        let pre = Preprocess::new(config.preprocess.clone(), w, h, camera.depth_unit_m as f32, proj, background);
+        let pre = Preprocess::new(
+            config.preprocess.clone(),
+            w,
+            h,
+            camera.depth_unit_m as f32,
+            proj,
+            background,
+        );
         Ok(Tracker {
             pre,
             proj,
@@ -203,15 +223,29 @@ impl Tracker {
     ///
     /// Fails with [`Error::BufferLength`] when a buffer does not match the camera's
     /// size; the tracker's state is then unchanged.
-    pub fn track(&mut self, depth: &[u16], intensity: Option<Intensity<'_>>, stamp_ns: i64, out: &mut Pose) -> Result<()> {
+    pub fn track(
+        &mut self,
+        depth: &[u16],
+        intensity: Option<Intensity<'_>>,
+        stamp_ns: i64,
+        out: &mut Pose,
+    ) -> Result<()> {
         let n = self.camera.pixels();
         if depth.len() != n {
-            return Err(Error::BufferLength { what: "depth", expected: n, got: depth.len() });
+            return Err(Error::BufferLength {
+                what: "depth",
+                expected: n,
+                got: depth.len(),
+            });
         }
         if let Some(i) = intensity {
             let (len, ch) = i.values();
             if len != n * ch {
-                return Err(Error::BufferLength { what: "intensity", expected: n * ch, got: len });
+                return Err(Error::BufferLength {
+                    what: "intensity",
+                    expected: n * ch,
+                    got: len,
+                });
             }
         }
         let t0 = Instant::now();
@@ -220,7 +254,11 @@ impl Tracker {
             _ => (1.0 / self.camera.fps) as f32,
         };
         self.last_stamp = Some(stamp_ns);
-        *out = Pose { frame: self.frame, stamp_ns, ..Pose::default() };
+        *out = Pose {
+            frame: self.frame,
+            stamp_ns,
+            ..Pose::default()
+        };
         self.frame += 1;
 
         // 1. Preprocessing.
@@ -232,11 +270,20 @@ impl Tracker {
         let person = self.fg.count > 0 && area >= self.config.state.min_person_area_m2;
 
         // 2. Graph.
-        build_graph(&self.config.graph, &self.fg, self.proj.inv_fx.max(self.proj.inv_fy), &mut self.graph);
+        build_graph(
+            &self.config.graph,
+            &self.fg,
+            self.proj.inv_fx.max(self.proj.inv_fy),
+            &mut self.graph,
+        );
         let t2 = Instant::now();
 
         // 3. Geodesic distances from the point nearest the centroid.
-        self.center_node = if person { self.nearest_to_centroid() } else { None };
+        self.center_node = if person {
+            self.nearest_to_centroid()
+        } else {
+            None
+        };
         if let Some(c) = self.center_node {
             geodesic_grid(&self.graph, c as usize, &mut self.heap, &mut self.map);
         } else {
@@ -288,7 +335,7 @@ impl Tracker {
             }
             for x in roi.x0..roi.x1 {
                 let i = y * fg.width + x;
-                if !fg.is_fg(i) || self.graph.weights[i].iter().any(|&w| w == NO_EDGE) {
+                if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
                     continue;
                 }
                 let du = x as f32 - cu;
@@ -304,7 +351,16 @@ impl Tracker {
 
     fn extremities_at(&mut self, tau: f32) {
         let inv = (self.proj.inv_fx, self.proj.inv_fy);
-        find_extremities(&self.config.landmarks, &self.fg, &self.graph, &self.map, tau, inv, &mut self.comps, &mut self.ext);
+        find_extremities(
+            &self.config.landmarks,
+            &self.fg,
+            &self.graph,
+            &self.map,
+            tau,
+            inv,
+            &mut self.comps,
+            &mut self.ext,
+        );
     }
 
     /// Looks for the T-pose by sweeping τ; calibrates after it has been held.
@@ -365,7 +421,8 @@ impl Tracker {
             self.obs[self.obs_len] = ob;
             self.obs_len += 1;
         }
-        let need = ((cc.hold_s as f64 * self.camera.fps).ceil() as usize).clamp(cc.min_frames.max(1), MAX_CALIBRATION_FRAMES);
+        let need = ((cc.hold_s as f64 * self.camera.fps).ceil() as usize)
+            .clamp(cc.min_frames.max(1), MAX_CALIBRATION_FRAMES);
         if self.obs_len >= need {
             let m = calibration::measure(&cc, &self.obs[..self.obs_len]);
             self.measures = Some(m);
@@ -396,7 +453,13 @@ impl Tracker {
             }
             self.ext = if best.len > first.len { best } else { first };
         }
-        let lab = assign_labels(&self.config.landmarks, &self.ext, center, &self.tracks, dt_s);
+        let lab = assign_labels(
+            &self.config.landmarks,
+            &self.ext,
+            center,
+            &self.tracks,
+            dt_s,
+        );
         let mut found = 0;
         for l in 0..5 {
             match lab[l] {
@@ -449,8 +512,14 @@ impl Tracker {
         if let Some(e) = lab[0] {
             let x = &ext.items[e];
             let node = walk_to(&self.map, x.node, m.center_to_chest_m);
-            out.landmarks[Landmark::Chest as usize] =
-                Some(section_centroid(&self.fg, &self.map, node, lc.section_band_m, lc.torso_section_radius_m, f));
+            out.landmarks[Landmark::Chest as usize] = Some(section_centroid(
+                &self.fg,
+                &self.map,
+                node,
+                lc.section_band_m,
+                lc.torso_section_radius_m,
+                f,
+            ));
         }
     }
 }
@@ -460,7 +529,11 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(Error::Config { field, expected: "a finite value > 0", got: v as f64 })
+            Err(Error::Config {
+                field,
+                expected: "a finite value > 0",
+                got: v as f64,
+            })
         }
     };
     pos("graph.delta_m", c.graph.delta_m)?;
@@ -483,7 +556,11 @@ fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 }
 #[inline]
 fn mid(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
+    [
+        0.5 * (a[0] + b[0]),
+        0.5 * (a[1] + b[1]),
+        0.5 * (a[2] + b[2]),
+    ]
 }
 #[inline]
 fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {

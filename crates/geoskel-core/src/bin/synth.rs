@@ -1,7 +1,9 @@
 //! `synth`: renders synthetic recordings (folders of FORMATS.md).
 
 use clap::Parser;
-use geoskel_core::synth::{write_recording, BodyShape, CameraProfile, Motion, Scene};
+use geoskel_core::synth::{
+    write_recording_with, BodyShape, CameraProfile, IntensityFormat, Motion, Scene,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -25,6 +27,9 @@ struct Args {
     /// Number of frames (default: one second of T-pose and five of motion).
     #[arg(long)]
     frames: Option<usize>,
+    /// Intensity images: native (RGB / 16-bit amplitude), gray8 or none.
+    #[arg(long, default_value = "native")]
+    intensity: String,
     /// Noise seed.
     #[arg(long, default_value_t = 7)]
     seed: u64,
@@ -33,7 +38,10 @@ struct Args {
 fn main() -> ExitCode {
     let a = Args::parse();
     let Some(profile) = CameraProfile::from_name(&a.profile) else {
-        eprintln!("synth: error: unknown profile {:?}, expected kinect or tof", a.profile);
+        eprintln!(
+            "synth: error: unknown profile {:?}, expected kinect or tof",
+            a.profile
+        );
         return ExitCode::FAILURE;
     };
     let body = match a.body.as_str() {
@@ -49,10 +57,21 @@ fn main() -> ExitCode {
         eprintln!("synth: error: unknown motion {:?}", a.motion);
         return ExitCode::FAILURE;
     };
+    let intensity = match a.intensity.as_str() {
+        "native" => IntensityFormat::Native,
+        "gray8" => IntensityFormat::Gray8,
+        "none" => IntensityFormat::None,
+        other => {
+            eprintln!(
+                "synth: error: unknown intensity format {other:?}, expected native, gray8 or none"
+            );
+            return ExitCode::FAILURE;
+        }
+    };
     let mut scene = Scene::new(profile, body, motion);
     scene.seed = a.seed;
     let frames = a.frames.unwrap_or_else(|| scene.default_frames());
-    match write_recording(&scene, frames, &a.out) {
+    match write_recording_with(&scene, frames, &a.out, intensity) {
         Ok(r) => {
             println!("wrote {} frames to {}", r.frames, a.out.display());
             ExitCode::SUCCESS

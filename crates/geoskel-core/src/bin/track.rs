@@ -8,7 +8,10 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/tof_average_wave");
+const BUNDLED: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../fixtures/tof_average_wave"
+);
 
 /// Track the skeleton of one person in a depth recording.
 ///
@@ -46,7 +49,10 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    let path = args.recording.clone().unwrap_or_else(|| PathBuf::from(BUNDLED));
+    let path = args
+        .recording
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(BUNDLED));
     let rec = Recording::open(&path)?;
     let config: TrackerConfig = match &args.config {
         Some(p) => {
@@ -59,18 +65,27 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     if let Some(out) = &args.out {
         let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
         if ext != "jsonl" {
-            return Err(format!("{}: expected an output file ending in .jsonl, got {:?}", out.display(), ext).into());
+            return Err(format!(
+                "{}: expected an output file ending in .jsonl, got {:?}",
+                out.display(),
+                ext
+            )
+            .into());
         }
     }
     let mut writer = match &args.out {
-        Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?)),
+        Some(p) => Some(std::io::BufWriter::new(
+            std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        )),
         None => None,
     };
     let mut gt = match rec.groundtruth_path() {
         Some(p) => Some(GroundTruthReader::open(&p)?),
         None => None,
     };
-    let opts = PoseStreamOptions { timings: !args.no_timings };
+    let opts = PoseStreamOptions {
+        timings: !args.no_timings,
+    };
     let mut frame = Frame::default();
     let mut pose = Pose::default();
     let mut line = String::new();
@@ -78,7 +93,12 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut times = Vec::with_capacity(rec.len());
     for i in 0..rec.len() {
         rec.read_frame(i, &mut frame)?;
-        tracker.track(&frame.depth, frame.intensity.as_ref().map(|b| b.view()), frame.stamp_ns, &mut pose)?;
+        tracker.track(
+            &frame.depth,
+            frame.intensity.as_ref().map(|b| b.view()),
+            frame.stamp_ns,
+            &mut pose,
+        )?;
         times.push(pose.timings.total_us);
         if let Some(w) = writer.as_mut() {
             line.clear();
@@ -101,8 +121,16 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         let pct = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize] as f64 / 1000.0;
         println!("recording      {}", path.display());
         println!("frames         {}", eval.frames);
-        println!("tracked        {:.1}% ({} frames)", 100.0 * eval.tracked_fraction(), eval.tracked);
-        println!("time per frame median {:.2} ms, 95th percentile {:.2} ms", pct(0.5), pct(0.95));
+        println!(
+            "tracked        {:.1}% ({} frames)",
+            100.0 * eval.tracked_fraction(),
+            eval.tracked
+        );
+        println!(
+            "time per frame median {:.2} ms, 95th percentile {:.2} ms",
+            pct(0.5),
+            pct(0.95)
+        );
         if let Some(m) = tracker.measures() {
             println!(
                 "person         height {:.2} m, span {:.2} m, tau {:.3} m",
@@ -110,7 +138,10 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         if gt.is_some() && eval.after_calibration > 0 {
-            println!("landmark errors after calibration ({} frames):", eval.after_calibration);
+            println!(
+                "landmark errors after calibration ({} frames):",
+                eval.after_calibration
+            );
             print!("{}", eval.table());
         } else if gt.is_some() {
             println!("landmark errors: none (never left calibration)");

@@ -64,19 +64,31 @@ impl Recording {
     pub fn open(root: impl AsRef<Path>) -> Result<Recording> {
         let root = root.as_ref().to_path_buf();
         if !root.is_dir() {
-            return Err(Error::Missing { path: root, what: "recording folder" });
+            return Err(Error::Missing {
+                path: root,
+                what: "recording folder",
+            });
         }
         let cam_path = root.join("camera.json");
         if !cam_path.is_file() {
-            return Err(Error::Missing { path: cam_path, what: "camera intrinsics (camera.json)" });
+            return Err(Error::Missing {
+                path: cam_path,
+                what: "camera intrinsics (camera.json)",
+            });
         }
         let text = std::fs::read_to_string(&cam_path).map_err(|e| Error::io(&cam_path, e))?;
-        let camera: Intrinsics = serde_json::from_str(&text)
-            .map_err(|e| Error::Json { path: cam_path.clone(), line: e.line(), message: e.to_string() })?;
+        let camera: Intrinsics = serde_json::from_str(&text).map_err(|e| Error::Json {
+            path: cam_path.clone(),
+            line: e.line(),
+            message: e.to_string(),
+        })?;
         camera.validate()?;
         let depth_dir = root.join("depth");
         if !depth_dir.is_dir() {
-            return Err(Error::Missing { path: depth_dir, what: "depth frames folder (depth/)" });
+            return Err(Error::Missing {
+                path: depth_dir,
+                what: "depth frames folder (depth/)",
+            });
         }
         let names = list_pngs(&depth_dir)?;
         if names.is_empty() {
@@ -87,7 +99,10 @@ impl Recording {
         if has_intensity {
             let int_names = list_pngs(&int_dir)?;
             if let Some(missing) = names.iter().find(|n| int_names.binary_search(n).is_err()) {
-                return Err(Error::IntensityName { path: int_dir, expected: missing.clone() });
+                return Err(Error::IntensityName {
+                    path: int_dir,
+                    expected: missing.clone(),
+                });
             }
         }
         let bg_path = root.join("background.png");
@@ -116,13 +131,24 @@ impl Recording {
                 v.push(s);
             }
             if v.len() != names.len() {
-                return Err(Error::FrameCount { path: ts_path, expected: names.len(), got: v.len() });
+                return Err(Error::FrameCount {
+                    path: ts_path,
+                    expected: names.len(),
+                    got: v.len(),
+                });
             }
             Some(v)
         } else {
             None
         };
-        Ok(Recording { root, camera, names, has_intensity, background, stamps })
+        Ok(Recording {
+            root,
+            camera,
+            names,
+            has_intensity,
+            background,
+            stamps,
+        })
     }
 
     /// The folder.
@@ -167,7 +193,10 @@ impl Recording {
     /// Fails with [`Error::FrameIndex`], or with the file's [`Error::Io`],
     /// [`Error::Decode`], [`Error::PixelFormat`] or [`Error::FrameSize`].
     pub fn read_frame(&self, index: usize, frame: &mut Frame) -> Result<()> {
-        let name = self.names.get(index).ok_or(Error::FrameIndex { index, len: self.names.len() })?;
+        let name = self.names.get(index).ok_or(Error::FrameIndex {
+            index,
+            len: self.names.len(),
+        })?;
         let path = self.root.join("depth").join(name);
         let (w, h) = super::read_png_u16(&path, &mut frame.depth)?;
         check_size(&path, &self.camera, w, h)?;

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 /// Names of the extremity points in the optional `extremities` object: the true
 /// points the primary landmarks aim at (top of the head, tips of hands and feet).
-pub const EXTREMITY_NAMES: [&str; 5] = ["head", "left_hand", "right_hand", "left_foot", "right_foot"];
+pub const EXTREMITY_NAMES: [&str; 5] =
+    ["head", "left_hand", "right_hand", "left_foot", "right_foot"];
 
 /// Ground truth of one frame.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -51,7 +52,9 @@ impl GroundTruthReader {
             return Ok(Some(p));
         }
         loop {
-            let Some(line) = self.lines.next() else { return Ok(None) };
+            let Some(line) = self.lines.next() else {
+                return Ok(None);
+            };
             self.line += 1;
             let line = line.map_err(|e| Error::io(&self.path, e))?;
             if line.trim().is_empty() {
@@ -82,10 +85,15 @@ impl GroundTruthReader {
 }
 
 fn point(v: &serde_json::Value, name: &str) -> std::result::Result<[f32; 3], String> {
-    let a = v.as_array().filter(|a| a.len() == 3).ok_or_else(|| format!("`{name}`: expected [x, y, z]"))?;
+    let a = v
+        .as_array()
+        .filter(|a| a.len() == 3)
+        .ok_or_else(|| format!("`{name}`: expected [x, y, z]"))?;
     let mut p = [0.0f32; 3];
     for (i, x) in a.iter().enumerate() {
-        let f = x.as_f64().ok_or_else(|| format!("`{name}`: expected numbers, got {x}"))?;
+        let f = x
+            .as_f64()
+            .ok_or_else(|| format!("`{name}`: expected numbers, got {x}"))?;
         if !f.is_finite() {
             return Err(format!("`{name}`: non-finite coordinate"));
         }
@@ -96,13 +104,18 @@ fn point(v: &serde_json::Value, name: &str) -> std::result::Result<[f32; 3], Str
 
 fn parse_line(line: &str) -> std::result::Result<GroundTruth, String> {
     let v: serde_json::Value = serde_json::from_str(line).map_err(|e| e.to_string())?;
-    let frame = v.get("frame").and_then(|f| f.as_u64()).ok_or("expected an integer `frame`")?;
+    let frame = v
+        .get("frame")
+        .and_then(|f| f.as_u64())
+        .ok_or("expected an integer `frame`")?;
     let joints = match v.get("joints") {
         None | Some(serde_json::Value::Null) => None,
         Some(j) => {
             let mut out = [[0.0f32; 3]; 16];
             for (i, name) in JOINT_NAMES.iter().enumerate() {
-                let p = j.get(name).ok_or_else(|| format!("joint `{name}` missing"))?;
+                let p = j
+                    .get(name)
+                    .ok_or_else(|| format!("joint `{name}` missing"))?;
                 out[i] = point(p, name)?;
             }
             Some(out)
@@ -113,7 +126,9 @@ fn parse_line(line: &str) -> std::result::Result<GroundTruth, String> {
         Some(e) => {
             let mut out = [None; 5];
             for (i, name) in EXTREMITY_NAMES.iter().enumerate() {
-                let p = e.get(name).ok_or_else(|| format!("extremity `{name}` missing"))?;
+                let p = e
+                    .get(name)
+                    .ok_or_else(|| format!("extremity `{name}` missing"))?;
                 if !p.is_null() {
                     out[i] = Some(point(p, name)?);
                 }
@@ -121,5 +136,9 @@ fn parse_line(line: &str) -> std::result::Result<GroundTruth, String> {
             Some(out)
         }
     };
-    Ok(GroundTruth { frame, joints, extremities })
+    Ok(GroundTruth {
+        frame,
+        joints,
+        extremities,
+    })
 }

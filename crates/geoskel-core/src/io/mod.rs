@@ -52,11 +52,18 @@ impl Decoded {
 pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     use image::ImageDecoder;
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let dec = image::codecs::png::PngDecoder::new(std::io::BufReader::new(file))
-        .map_err(|e| Error::Decode { path: path.to_path_buf(), message: e.to_string() })?;
+    let dec = image::codecs::png::PngDecoder::new(std::io::BufReader::new(file)).map_err(|e| {
+        Error::Decode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    })?;
     let (w, h) = dec.dimensions();
     if w == 0 || h == 0 || w > crate::camera::MAX_IMAGE_SIDE || h > crate::camera::MAX_IMAGE_SIDE {
-        return Err(Error::Decode { path: path.to_path_buf(), message: format!("implausible image size {w}x{h}") });
+        return Err(Error::Decode {
+            path: path.to_path_buf(),
+            message: format!("implausible image size {w}x{h}"),
+        });
     }
     let ct = dec.color_type();
     let mut bytes = vec![0u8; dec.total_bytes() as usize];
@@ -66,27 +73,59 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
             return Ok(Decoded::Other(format!("{other:?}")));
         }
     };
-    dec.read_image(&mut bytes)
-        .map_err(|e| Error::Decode { path: path.to_path_buf(), message: e.to_string() })?;
+    dec.read_image(&mut bytes).map_err(|e| Error::Decode {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
     Ok(match kind {
         image::ColorType::L8 => Decoded::L8(w, h, bytes),
         image::ColorType::Rgb8 => Decoded::Rgb8(w, h, bytes),
-        _ => Decoded::L16(w, h, bytes.chunks_exact(2).map(|c| u16::from_ne_bytes([c[0], c[1]])).collect()),
+        _ => Decoded::L16(
+            w,
+            h,
+            bytes
+                .chunks_exact(2)
+                .map(|c| u16::from_ne_bytes([c[0], c[1]]))
+                .collect(),
+        ),
     })
 }
 
 /// Writes a 16-bit grayscale PNG.
 pub fn write_png_u16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<()> {
     let img = image::ImageBuffer::<image::Luma<u16>, &[u16]>::from_raw(width, height, data).ok_or(
-        Error::BufferLength { what: "png", expected: (width * height) as usize, got: data.len() },
+        Error::BufferLength {
+            what: "png",
+            expected: (width * height) as usize,
+            got: data.len(),
+        },
     )?;
-    img.save(path).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    img.save(path)
+        .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+}
+
+/// Writes an 8-bit grayscale PNG.
+pub fn write_png_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<()> {
+    let img = image::ImageBuffer::<image::Luma<u8>, &[u8]>::from_raw(width, height, data).ok_or(
+        Error::BufferLength {
+            what: "png",
+            expected: (width * height) as usize,
+            got: data.len(),
+        },
+    )?;
+    img.save(path)
+        .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
 }
 
 /// Writes an 8-bit RGB PNG.
 pub fn write_png_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<()> {
     let img = image::ImageBuffer::<image::Rgb<u8>, &[u8]>::from_raw(width, height, data).ok_or(
-        Error::BufferLength { what: "png", expected: (width * height * 3) as usize, got: data.len() },
+        Error::BufferLength {
+            what: "png",
+            expected: (width * height * 3) as usize,
+            got: data.len(),
+        },
     )?;
-    img.save(path).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    img.save(path)
+        .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
 }

@@ -39,7 +39,13 @@ fn point(out: &mut String, p: [f32; 3]) {
 
 /// Appends one pose as a JSON line (with the trailing newline) to `out`.
 pub fn write_pose_line(out: &mut String, pose: &Pose, opts: PoseStreamOptions) {
-    let _ = write!(out, "{{\"frame\": {}, \"stamp_ns\": {}, \"state\": \"{}\", ", pose.frame, pose.stamp_ns, pose.state.as_str());
+    let _ = write!(
+        out,
+        "{{\"frame\": {}, \"stamp_ns\": {}, \"state\": \"{}\", ",
+        pose.frame,
+        pose.stamp_ns,
+        pose.state.as_str()
+    );
     out.push_str("\"joints\": ");
     match &pose.joints {
         None => out.push_str("null"),

@@ -13,11 +13,20 @@ pub struct BodyShape {
 
 impl BodyShape {
     /// Short, slim person (1.50 m).
-    pub const SHORT: BodyShape = BodyShape { height_m: 1.50, girth: 0.9 };
+    pub const SHORT: BodyShape = BodyShape {
+        height_m: 1.50,
+        girth: 0.9,
+    };
     /// Average adult (1.75 m).
-    pub const AVERAGE: BodyShape = BodyShape { height_m: 1.75, girth: 1.0 };
+    pub const AVERAGE: BodyShape = BodyShape {
+        height_m: 1.75,
+        girth: 1.0,
+    };
     /// Tall, broad person (1.95 m).
-    pub const TALL: BodyShape = BodyShape { height_m: 1.95, girth: 1.1 };
+    pub const TALL: BodyShape = BodyShape {
+        height_m: 1.95,
+        girth: 1.1,
+    };
     /// The three above.
     pub const ALL: [BodyShape; 3] = [Self::SHORT, Self::AVERAGE, Self::TALL];
 }
@@ -42,7 +51,11 @@ pub(crate) fn dot(a: V3, b: V3) -> f32 {
 }
 #[inline]
 pub(crate) fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 #[inline]
 pub(crate) fn norm(a: V3) -> f32 {
@@ -88,7 +101,10 @@ pub(crate) fn rot_z(a: f32) -> M3 {
 /// Rodrigues: rotate `v` about unit `axis` by `a`.
 pub(crate) fn rotate(v: V3, axis: V3, a: f32) -> V3 {
     let (s, c) = a.sin_cos();
-    add(add(scale(v, c), scale(cross(axis, v), s)), scale(axis, dot(axis, v) * (1.0 - c)))
+    add(
+        add(scale(v, c), scale(cross(axis, v), s)),
+        scale(axis, dot(axis, v) * (1.0 - c)),
+    )
 }
 
 /// Which part of the body a shape belongs to (for colour and texture).
@@ -139,7 +155,12 @@ impl Skeleton {
         let m = 3.0;
         self.extremities.map(|e| {
             p.pixel_from_camera(e)
-                .filter(|uv| uv[0] >= m && uv[1] >= m && uv[0] <= camera.width as f32 - 1.0 - m && uv[1] <= camera.height as f32 - 1.0 - m)
+                .filter(|uv| {
+                    uv[0] >= m
+                        && uv[1] >= m
+                        && uv[0] <= camera.width as f32 - 1.0 - m
+                        && uv[1] <= camera.height as f32 - 1.0 - m
+                })
                 .map(|_| e)
         })
     }
@@ -176,10 +197,19 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
     let neck_h = 0.288 * h;
     // Person-local frame: X = left, Y = up, Z = forward.
     let yaw = rot_y(pose.yaw);
-    let torso = mat_mul(&yaw, &mat_mul(&rot_x(-pose.spine_flex), &rot_z(pose.spine_side)));
-    let pelvis0: V3 = [pose.root[0], l_th + l_sh + ankle_h - pose.root[1], pose.root[2]];
-    let mut local = LocalSkeleton::default();
-    local.pelvis = pelvis0;
+    let torso = mat_mul(
+        &yaw,
+        &mat_mul(&rot_x(-pose.spine_flex), &rot_z(pose.spine_side)),
+    );
+    let pelvis0: V3 = [
+        pose.root[0],
+        l_th + l_sh + ankle_h - pose.root[1],
+        pose.root[2],
+    ];
+    let mut local = LocalSkeleton {
+        pelvis: pelvis0,
+        ..LocalSkeleton::default()
+    };
     local.neck = add(pelvis0, mat_vec(&torso, [0.0, neck_h, 0.0]));
     local.shoulder[0] = add(local.neck, mat_vec(&torso, [sw, 0.0, 0.0]));
     local.shoulder[1] = add(local.neck, mat_vec(&torso, [-sw, 0.0, 0.0]));
@@ -230,7 +260,13 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
     // Then the camera's downward pitch: camera = R · level.
     let (sp, cp) = place.pitch_rad.sin_cos();
     let pitch = |v: V3| -> V3 { [v[0], cp * v[1] - sp * v[2], sp * v[1] + cp * v[2]] };
-    let cam = |p: V3| -> V3 { pitch([p[0] + place.x_m, place.camera_height_m - p[1], place.z_m - p[2]]) };
+    let cam = |p: V3| -> V3 {
+        pitch([
+            p[0] + place.x_m,
+            place.camera_height_m - p[1],
+            place.z_m - p[2],
+        ])
+    };
     let cdir = |v: V3| -> V3 { pitch([v[0], -v[1], -v[2]]) };
     let torso_c: M3 = {
         // Columns of the torso frame in camera coordinates, as rows of cam → part.
@@ -261,22 +297,64 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
     let mut prims = Vec::with_capacity(24);
     let mut seed = 1u32;
     let mut push = |shape: Shape, part: Part, origin: V3, rot: M3| {
-        prims.push(Prim { shape, part, tex_origin: origin, tex_rot: rot, seed });
+        prims.push(Prim {
+            shape,
+            part,
+            tex_origin: origin,
+            tex_rot: rot,
+            seed,
+        });
         seed += 1;
     };
     // Torso: chest and abdomen ellipsoids, in the torso frame.
     let chest_c = cam(add(local.pelvis, mat_vec(&torso, [0.0, 0.19 * h, 0.0])));
     let belly_c = cam(add(local.pelvis, mat_vec(&torso, [0.0, 0.03 * h, 0.0])));
-    push(Shape::Ellipsoid { c: chest_c, axes: torso_c, radii: [0.118 * h * g, 0.135 * h, 0.068 * h * g] }, Part::Torso, j[SPINE], torso_c);
-    push(Shape::Ellipsoid { c: belly_c, axes: torso_c, radii: [0.1 * h * g, 0.11 * h, 0.062 * h * g] }, Part::Leg, j[PELVIS], torso_c);
+    push(
+        Shape::Ellipsoid {
+            c: chest_c,
+            axes: torso_c,
+            radii: [0.118 * h * g, 0.135 * h, 0.068 * h * g],
+        },
+        Part::Torso,
+        j[SPINE],
+        torso_c,
+    );
+    push(
+        Shape::Ellipsoid {
+            c: belly_c,
+            axes: torso_c,
+            radii: [0.1 * h * g, 0.11 * h, 0.062 * h * g],
+        },
+        Part::Leg,
+        j[PELVIS],
+        torso_c,
+    );
     // Neck and head.
-    push(Shape::Capsule { a: j[NECK], b: j[HEAD], r: 0.03 * h * g }, Part::Head, j[HEAD], torso_c);
+    push(
+        Shape::Capsule {
+            a: j[NECK],
+            b: j[HEAD],
+            r: 0.03 * h * g,
+        },
+        Part::Head,
+        j[HEAD],
+        torso_c,
+    );
     let hu = cdir(local.head_up);
     let hx = torso_c[0];
     let hz = normalize(cross(hx, hu));
     let head_axes = [hx, hu, hz];
     let head_radii = [0.05 * h, 0.066 * h, 0.057 * h];
-    push(Shape::Ellipsoid { c: j[HEAD], axes: head_axes, radii: head_radii }, Part::Head, j[HEAD], head_axes);
+    push(
+        Shape::Ellipsoid {
+            c: j[HEAD],
+            axes: head_axes,
+            radii: head_radii,
+        },
+        Part::Head,
+        j[HEAD],
+        head_axes,
+    );
     let head_top = visible_top(j[HEAD], &head_axes, head_radii, hu);
     let mut ext = [head_top, [0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]];
     for s in 0..2 {
@@ -287,11 +365,47 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
         let r_ua = 0.026 * h * g;
         let r_fa = 0.021 * h * g;
         let r_hand = 0.014 * h * g;
-        push(Shape::Ellipsoid { c: sh, axes: torso_c, radii: [0.032 * h * g, 0.032 * h * g, 0.032 * h * g] }, Part::Torso, j[SPINE], torso_c);
-        push(Shape::Capsule { a: sh, b: el, r: r_ua }, Part::Arm, sh, torso_c);
-        push(Shape::Capsule { a: el, b: wr, r: r_fa }, Part::Arm, el, torso_c);
+        push(
+            Shape::Ellipsoid {
+                c: sh,
+                axes: torso_c,
+                radii: [0.032 * h * g, 0.032 * h * g, 0.032 * h * g],
+            },
+            Part::Torso,
+            j[SPINE],
+            torso_c,
+        );
+        push(
+            Shape::Capsule {
+                a: sh,
+                b: el,
+                r: r_ua,
+            },
+            Part::Arm,
+            sh,
+            torso_c,
+        );
+        push(
+            Shape::Capsule {
+                a: el,
+                b: wr,
+                r: r_fa,
+            },
+            Part::Arm,
+            el,
+            torso_c,
+        );
         let tip = add(wr, scale(hd, l_hand));
-        push(Shape::Capsule { a: wr, b: sub(tip, scale(hd, r_hand)), r: r_hand }, Part::Hand, wr, torso_c);
+        push(
+            Shape::Capsule {
+                a: wr,
+                b: sub(tip, scale(hd, r_hand)),
+                r: r_hand,
+            },
+            Part::Hand,
+            wr,
+            torso_c,
+        );
         ext[1 + s] = tip;
         let hip = cam(local.hip[s]);
         let kn = cam(local.knee[s]);
@@ -299,17 +413,48 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
         let r_th = 0.04 * h * g;
         let r_sh = 0.028 * h * g;
         let r_ft = 0.02 * h;
-        push(Shape::Capsule { a: hip, b: kn, r: r_th }, Part::Leg, hip, torso_c);
-        push(Shape::Capsule { a: kn, b: an, r: r_sh }, Part::Leg, kn, torso_c);
+        push(
+            Shape::Capsule {
+                a: hip,
+                b: kn,
+                r: r_th,
+            },
+            Part::Leg,
+            hip,
+            torso_c,
+        );
+        push(
+            Shape::Capsule {
+                a: kn,
+                b: an,
+                r: r_sh,
+            },
+            Part::Leg,
+            kn,
+            torso_c,
+        );
         let fd = cdir(local.foot_dir[s]);
         // Below the ankle (camera y is down).
         let base = add(an, [0.0, ankle_h - r_ft, 0.0]);
         let heel = sub(base, scale(fd, 0.2 * foot_len));
         let toe = add(base, scale(fd, 0.8 * foot_len - r_ft));
-        push(Shape::Capsule { a: heel, b: toe, r: r_ft }, Part::Foot, an, torso_c);
+        push(
+            Shape::Capsule {
+                a: heel,
+                b: toe,
+                r: r_ft,
+            },
+            Part::Foot,
+            an,
+            torso_c,
+        );
         ext[3 + s] = add(toe, scale(fd, r_ft));
     }
-    Skeleton { joints: j, extremities: ext, prims }
+    Skeleton {
+        joints: j,
+        extremities: ext,
+        prims,
+    }
 }
 
 /// The highest point, along `up`, of the ellipsoid's occluding contour as seen from
@@ -318,8 +463,16 @@ pub(crate) fn build(shape: &BodyShape, pose: &BodyPose, place: &Placement) -> Sk
 fn visible_top(c: V3, axes: &M3, radii: V3, up: V3) -> V3 {
     // In the unit-sphere frame q = diag(1/r) axes (p - c), the contour seen from o is
     // the circle q·o = 1 on |q| = 1; maximise g·q with g = diag(r) axes up.
-    let o = [-dot(axes[0], c) / radii[0], -dot(axes[1], c) / radii[1], -dot(axes[2], c) / radii[2]];
-    let g = [dot(axes[0], up) * radii[0], dot(axes[1], up) * radii[1], dot(axes[2], up) * radii[2]];
+    let o = [
+        -dot(axes[0], c) / radii[0],
+        -dot(axes[1], c) / radii[1],
+        -dot(axes[2], c) / radii[2],
+    ];
+    let g = [
+        dot(axes[0], up) * radii[0],
+        dot(axes[1], up) * radii[1],
+        dot(axes[2], up) * radii[2],
+    ];
     let oo = dot(o, o);
     if oo <= 1.0 {
         return add(c, scale(up, radii[1]));
@@ -328,11 +481,24 @@ fn visible_top(c: V3, axes: &M3, radii: V3, up: V3) -> V3 {
     let gp = normalize(sub(g, scale(o, dot(g, o) / oo)));
     let q = add(centre, scale(gp, (1.0 - 1.0 / oo).sqrt()));
     // Back to camera coordinates: p = c + Σ axes[i] r_i q_i.
-    add(c, add(add(scale(axes[0], radii[0] * q[0]), scale(axes[1], radii[1] * q[1])), scale(axes[2], radii[2] * q[2])))
+    add(
+        c,
+        add(
+            add(
+                scale(axes[0], radii[0] * q[0]),
+                scale(axes[1], radii[1] * q[1]),
+            ),
+            scale(axes[2], radii[2] * q[2]),
+        ),
+    )
 }
 
 fn limb_dir(sign: f32, abd: f32, flex: f32) -> V3 {
-    [sign * abd.sin() * flex.cos(), -abd.cos() * flex.cos(), flex.sin()]
+    [
+        sign * abd.sin() * flex.cos(),
+        -abd.cos() * flex.cos(),
+        flex.sin(),
+    ]
 }
 
 #[derive(Default)]
@@ -359,7 +525,14 @@ impl LocalSkeleton {
             *p = add(*p, t);
         }
         for s in 0..2 {
-            for p in [&mut self.shoulder[s], &mut self.elbow[s], &mut self.wrist[s], &mut self.hip[s], &mut self.knee[s], &mut self.ankle[s]] {
+            for p in [
+                &mut self.shoulder[s],
+                &mut self.elbow[s],
+                &mut self.wrist[s],
+                &mut self.hip[s],
+                &mut self.knee[s],
+                &mut self.ankle[s],
+            ] {
                 *p = add(*p, t);
             }
         }

@@ -21,4 +21,4 @@ mod write;
 pub use body::{BodyShape, Skeleton};
 pub use motion::{BodyPose, Limb, Motion};
 pub use render::{CameraProfile, IntensityImage, RenderedFrame, Scene};
-pub use write::{write_recording, SynthRecording};
+pub use write::{write_recording, write_recording_with, IntensityFormat, SynthRecording};

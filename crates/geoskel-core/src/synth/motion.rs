@@ -40,9 +40,21 @@ const DEG: f32 = PI / 180.0;
 impl BodyPose {
     /// The T-pose: arms horizontal to the sides, legs slightly apart.
     pub fn t_pose() -> Self {
-        let arm = Limb { abd: 90.0 * DEG, flex: 0.0, bend_angle: 0.0, bend: [0.0, 1.0, 0.3] };
-        let leg = Limb { abd: 7.0 * DEG, ..Limb::default() };
-        BodyPose { arms: [arm, arm], legs: [leg, leg], ..BodyPose::default() }
+        let arm = Limb {
+            abd: 90.0 * DEG,
+            flex: 0.0,
+            bend_angle: 0.0,
+            bend: [0.0, 1.0, 0.3],
+        };
+        let leg = Limb {
+            abd: 7.0 * DEG,
+            ..Limb::default()
+        };
+        BodyPose {
+            arms: [arm, arm],
+            legs: [leg, leg],
+            ..BodyPose::default()
+        }
     }
 
     fn lerp(&self, o: &BodyPose, t: f32) -> BodyPose {
@@ -51,16 +63,30 @@ impl BodyPose {
             abd: l(a.abd, b.abd),
             flex: l(a.flex, b.flex),
             bend_angle: l(a.bend_angle, b.bend_angle),
-            bend: [l(a.bend[0], b.bend[0]), l(a.bend[1], b.bend[1]), l(a.bend[2], b.bend[2])],
+            bend: [
+                l(a.bend[0], b.bend[0]),
+                l(a.bend[1], b.bend[1]),
+                l(a.bend[2], b.bend[2]),
+            ],
         };
         BodyPose {
-            root: [l(self.root[0], o.root[0]), l(self.root[1], o.root[1]), l(self.root[2], o.root[2])],
+            root: [
+                l(self.root[0], o.root[0]),
+                l(self.root[1], o.root[1]),
+                l(self.root[2], o.root[2]),
+            ],
             yaw: l(self.yaw, o.yaw),
             spine_flex: l(self.spine_flex, o.spine_flex),
             spine_side: l(self.spine_side, o.spine_side),
             neck_flex: l(self.neck_flex, o.neck_flex),
-            arms: [limb(&self.arms[0], &o.arms[0]), limb(&self.arms[1], &o.arms[1])],
-            legs: [limb(&self.legs[0], &o.legs[0]), limb(&self.legs[1], &o.legs[1])],
+            arms: [
+                limb(&self.arms[0], &o.arms[0]),
+                limb(&self.arms[1], &o.arms[1]),
+            ],
+            legs: [
+                limb(&self.legs[0], &o.legs[0]),
+                limb(&self.legs[1], &o.legs[1]),
+            ],
         }
     }
 }
@@ -99,7 +125,13 @@ impl Motion {
         Motion::StepSideways,
     ];
     /// The motions without self-occlusion.
-    pub const UNOCCLUDED: [Motion; 5] = [Motion::Wave, Motion::ArmsRaised, Motion::Kick, Motion::Squat, Motion::StepSideways];
+    pub const UNOCCLUDED: [Motion; 5] = [
+        Motion::Wave,
+        Motion::ArmsRaised,
+        Motion::Kick,
+        Motion::Squat,
+        Motion::StepSideways,
+    ];
     /// The motions with self-occlusion.
     pub const OCCLUDED: [Motion; 3] = [Motion::HandFront, Motion::ArmsCross, Motion::Punch];
 
@@ -166,12 +198,22 @@ impl Motion {
             Motion::HandFront => {
                 // The right hand sweeps across the torso and back.
                 let s = cyc(3.0);
-                p.arms[1] = arm(30.0 - 20.0 * s, 45.0 + 20.0 * s, 60.0 + 50.0 * s, [-1.0, 0.3, 1.0]);
+                p.arms[1] = arm(
+                    30.0 - 20.0 * s,
+                    45.0 + 20.0 * s,
+                    60.0 + 50.0 * s,
+                    [-1.0, 0.3, 1.0],
+                );
                 p.arms[0] = arm(50.0, 10.0, 10.0, [0.0, 0.0, 1.0]);
             }
             Motion::ArmsCross => {
                 let s = cyc(3.0);
-                let a = arm(60.0 - 55.0 * s, 60.0 + 20.0 * s, 20.0 + 85.0 * s, [-1.0, 0.6, 1.0]);
+                let a = arm(
+                    60.0 - 55.0 * s,
+                    60.0 + 20.0 * s,
+                    20.0 + 85.0 * s,
+                    [-1.0, 0.6, 1.0],
+                );
                 p.arms = [a, a];
             }
             Motion::Punch => {
@@ -184,13 +226,23 @@ impl Motion {
             }
             Motion::Kick => {
                 let s = cyc(2.0);
-                p.legs[1] = Limb { abd: (7.0 + 20.0 * s) * DEG, flex: 45.0 * s * DEG, bend_angle: (10.0 + 30.0 * (1.0 - s) * s * 4.0 / 4.0) * DEG, bend: [0.0; 3] };
+                p.legs[1] = Limb {
+                    abd: (7.0 + 20.0 * s) * DEG,
+                    flex: 45.0 * s * DEG,
+                    bend_angle: (10.0 + 30.0 * (1.0 - s) * s * 4.0 / 4.0) * DEG,
+                    bend: [0.0; 3],
+                };
                 p.arms[0] = arm(60.0, 0.0, 10.0, [0.0, 1.0, 0.3]);
                 p.arms[1] = arm(60.0, 0.0, 10.0, [0.0, 1.0, 0.3]);
             }
             Motion::Squat => {
                 let s = cyc(2.5);
-                let leg = Limb { abd: 12.0 * DEG, flex: 40.0 * s * DEG, bend_angle: 80.0 * s * DEG, bend: [0.0; 3] };
+                let leg = Limb {
+                    abd: 12.0 * DEG,
+                    flex: 40.0 * s * DEG,
+                    bend_angle: 80.0 * s * DEG,
+                    bend: [0.0; 3],
+                };
                 p.legs = [leg, leg];
                 p.spine_flex = 15.0 * s * DEG;
                 p.arms[0] = arm(80.0, 10.0 + 20.0 * s, 10.0, [0.0, 1.0, 0.3]);
@@ -217,7 +269,11 @@ impl Limb {
             abd: l(self.abd, o.abd),
             flex: l(self.flex, o.flex),
             bend_angle: l(self.bend_angle, o.bend_angle),
-            bend: [l(self.bend[0], o.bend[0]), l(self.bend[1], o.bend[1]), l(self.bend[2], o.bend[2])],
+            bend: [
+                l(self.bend[0], o.bend[0]),
+                l(self.bend[1], o.bend[1]),
+                l(self.bend[2], o.bend[2]),
+            ],
         }
     }
 }

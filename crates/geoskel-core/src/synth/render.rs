@@ -1,6 +1,8 @@
 //! Ray casting of the body and the scene through a camera model with its noise.
 
-use super::body::{self, add, dot, normalize, scale, sub, BodyShape, Part, Placement, Prim, Shape, Skeleton, V3};
+use super::body::{
+    self, add, dot, normalize, scale, sub, BodyShape, Part, Placement, Prim, Shape, Skeleton, V3,
+};
 use super::motion::Motion;
 use crate::camera::Intrinsics;
 
@@ -47,7 +49,16 @@ impl CameraProfile {
             },
             CameraProfile::TimeOfFlight => {
                 let f = 102.0 / (20.0f64.to_radians()).tan();
-                Intrinsics { width: 204, height: 204, fx: f, fy: f, cx: 101.5, cy: 101.5, depth_unit_m: 0.001, fps: 10.0 }
+                Intrinsics {
+                    width: 204,
+                    height: 204,
+                    fx: f,
+                    fy: f,
+                    cx: 101.5,
+                    cy: 101.5,
+                    depth_unit_m: 0.001,
+                    fps: 10.0,
+                }
             }
         }
     }
@@ -84,7 +95,16 @@ impl Scene {
             CameraProfile::Kinect => (1.6 * h, 0.55 * h, 0.0f32),
             CameraProfile::TimeOfFlight => (1.7 * h, 0.6 * h, 4.0),
         };
-        Scene { profile, body, motion, camera_height_m, distance_m, pitch_rad: pitch_deg.to_radians(), seed: 7, noise: true }
+        Scene {
+            profile,
+            body,
+            motion,
+            camera_height_m,
+            distance_m,
+            pitch_rad: pitch_deg.to_radians(),
+            seed: 7,
+            noise: true,
+        }
     }
 
     /// Number of frames of the scripted sequence (its natural length).
@@ -94,7 +114,12 @@ impl Scene {
     }
 
     fn placement(&self) -> Placement {
-        Placement { camera_height_m: self.camera_height_m, x_m: 0.0, z_m: self.distance_m, pitch_rad: self.pitch_rad }
+        Placement {
+            camera_height_m: self.camera_height_m,
+            x_m: 0.0,
+            z_m: self.distance_m,
+            pitch_rad: self.pitch_rad,
+        }
     }
 
     /// The skeleton at frame `index`.
@@ -126,11 +151,18 @@ impl Scene {
         let mut rects: Vec<[f32; 4]> = Vec::with_capacity(prims.len());
         for p in prims {
             let (c, r) = match p.shape {
-                Shape::Capsule { a, b, r } => (scale(add(a, b), 0.5), 0.5 * body::norm(sub(a, b)) + r),
+                Shape::Capsule { a, b, r } => {
+                    (scale(add(a, b), 0.5), 0.5 * body::norm(sub(a, b)) + r)
+                }
                 Shape::Ellipsoid { c, radii, .. } => (c, radii[0].max(radii[1]).max(radii[2])),
             };
             if c[2] - r <= 0.05 {
-                rects.push([f32::NEG_INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::INFINITY]);
+                rects.push([
+                    f32::NEG_INFINITY,
+                    f32::NEG_INFINITY,
+                    f32::INFINITY,
+                    f32::INFINITY,
+                ]);
                 continue;
             }
             let zn = c[2] - r;
@@ -146,7 +178,11 @@ impl Scene {
         let wall_z = self.distance_m + 1.6;
         for v in 0..h {
             for u in 0..w {
-                let d = normalize([(u as f32 - k.cx as f32) / k.fx as f32, (v as f32 - k.cy as f32) / k.fy as f32, 1.0]);
+                let d = normalize([
+                    (u as f32 - k.cx as f32) / k.fx as f32,
+                    (v as f32 - k.cy as f32) / k.fy as f32,
+                    1.0,
+                ]);
                 // The same ray in the level frame of the room (undo the pitch).
                 let dl = [d[0], cp * d[1] + sp * d[2], -sp * d[1] + cp * d[2]];
                 // Background: wall, floor, cabinet.
@@ -156,23 +192,43 @@ impl Scene {
                 if t_wall > 0.0 {
                     best_t = t_wall;
                     let p = scale(dl, t_wall);
-                    hit = Hit { n: to_cam([0.0, 0.0, -1.0]), albedo: 0.55 + 0.25 * tex3(p, 11), color: [0.8, 0.78, 0.7] };
+                    hit = Hit {
+                        n: to_cam([0.0, 0.0, -1.0]),
+                        albedo: 0.55 + 0.25 * tex3(p, 11),
+                        color: [0.8, 0.78, 0.7],
+                    };
                 }
                 if dl[1] > 1e-6 {
                     let t = floor_y / dl[1];
                     if t < best_t {
                         best_t = t;
                         let p = scale(dl, t);
-                        hit = Hit { n: to_cam([0.0, -1.0, 0.0]), albedo: 0.35 + 0.2 * tex3(p, 12), color: [0.55, 0.45, 0.35] };
+                        hit = Hit {
+                            n: to_cam([0.0, -1.0, 0.0]),
+                            albedo: 0.35 + 0.2 * tex3(p, 12),
+                            color: [0.55, 0.45, 0.35],
+                        };
                     }
                 }
-                let cab_min = [-1.6 - 0.25 * self.distance_m, floor_y - 1.0, self.distance_m + 0.6];
-                let cab_max = [-0.9 - 0.25 * self.distance_m, floor_y, self.distance_m + 1.2];
+                let cab_min = [
+                    -1.6 - 0.25 * self.distance_m,
+                    floor_y - 1.0,
+                    self.distance_m + 0.6,
+                ];
+                let cab_max = [
+                    -0.9 - 0.25 * self.distance_m,
+                    floor_y,
+                    self.distance_m + 1.2,
+                ];
                 if let Some((t, n)) = ray_box(dl, cab_min, cab_max) {
                     if t < best_t {
                         best_t = t;
                         let p = scale(dl, t);
-                        hit = Hit { n: to_cam(n), albedo: 0.5 + 0.3 * tex3(p, 13), color: [0.4, 0.5, 0.6] };
+                        hit = Hit {
+                            n: to_cam(n),
+                            albedo: 0.5 + 0.3 * tex3(p, 13),
+                            color: [0.4, 0.5, 0.6],
+                        };
                     }
                 }
                 let (uf, vf) = (u as f32, v as f32);
@@ -187,7 +243,11 @@ impl Scene {
                                 let x = scale(d, t);
                                 let local = super::body::mat_vec(&p.tex_rot, sub(x, p.tex_origin));
                                 let (base, c) = part_look(p.part);
-                                hit = Hit { n, albedo: base * (0.6 + 0.4 * tex3(local, p.seed)), color: c };
+                                hit = Hit {
+                                    n,
+                                    albedo: base * (0.6 + 0.4 * tex3(local, p.seed)),
+                                    color: c,
+                                };
                             }
                         }
                     }
@@ -201,7 +261,10 @@ impl Scene {
                 }
             }
         }
-        let mut rng = Rng::new(self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ frame_seed.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        let mut rng = Rng::new(
+            self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                ^ frame_seed.wrapping_mul(0xD1B5_4A32_D192_ED03),
+        );
         let zt = z.clone();
         let edge = |i: usize| -> (bool, f32, f32) {
             let (x, y) = (i % w, i / w);
@@ -255,12 +318,18 @@ impl Scene {
                     }
                 }
             }
-            depth[i] = if zi > 0.0 { (zi * 1000.0).round().clamp(0.0, 65534.0) as u16 } else { 0 };
+            depth[i] = if zi > 0.0 {
+                (zi * 1000.0).round().clamp(0.0, 65534.0) as u16
+            } else {
+                0
+            };
             match &mut intensity {
                 IntensityImage::Rgb8(rgb) => {
                     for c in 0..3 {
                         let n = if self.noise { 0.004 * rng.gauss() } else { 0.0 };
-                        rgb[3 * i + c] = ((light * color[i][c] + n) * 255.0).round().clamp(0.0, 255.0) as u8;
+                        rgb[3 * i + c] = ((light * color[i][c] + n) * 255.0)
+                            .round()
+                            .clamp(0.0, 255.0) as u8;
                     }
                 }
                 IntensityImage::Gray16(a) => {
@@ -270,7 +339,12 @@ impl Scene {
                 }
             }
         }
-        RenderedFrame { intrinsics: k, depth, intensity, skeleton: sk.cloned() }
+        RenderedFrame {
+            intrinsics: k,
+            depth,
+            intensity,
+            skeleton: sk.cloned(),
+        }
     }
 }
 
@@ -338,8 +412,16 @@ fn ray_prim(d: V3, s: &Shape) -> Option<(f32, V3)> {
         Shape::Ellipsoid { c, axes, radii } => {
             // Into the unit-sphere frame.
             let o = sub([0.0; 3], c);
-            let ol = [dot(axes[0], o) / radii[0], dot(axes[1], o) / radii[1], dot(axes[2], o) / radii[2]];
-            let dl = [dot(axes[0], d) / radii[0], dot(axes[1], d) / radii[1], dot(axes[2], d) / radii[2]];
+            let ol = [
+                dot(axes[0], o) / radii[0],
+                dot(axes[1], o) / radii[1],
+                dot(axes[2], o) / radii[2],
+            ];
+            let dl = [
+                dot(axes[0], d) / radii[0],
+                dot(axes[1], d) / radii[1],
+                dot(axes[2], d) / radii[2],
+            ];
             let aa = dot(dl, dl);
             let bb = dot(ol, dl);
             let cc = dot(ol, ol) - 1.0;
@@ -353,7 +435,10 @@ fn ray_prim(d: V3, s: &Shape) -> Option<(f32, V3)> {
             }
             let pl = add(ol, scale(dl, t));
             let nl = [pl[0] / radii[0], pl[1] / radii[1], pl[2] / radii[2]];
-            let n = normalize(add(add(scale(axes[0], nl[0]), scale(axes[1], nl[1])), scale(axes[2], nl[2])));
+            let n = normalize(add(
+                add(scale(axes[0], nl[0]), scale(axes[1], nl[1])),
+                scale(axes[2], nl[2]),
+            ));
             Some((t, n))
         }
     }

@@ -18,15 +18,46 @@ fn pt(out: &mut String, p: [f32; 3]) {
     let _ = write!(out, "[{}, {}, {}]", p[0], p[1], p[2]);
 }
 
+/// How to store the intensity images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IntensityFormat {
+    /// As rendered: 8-bit RGB (Kinect) or 16-bit amplitude (ToF).
+    #[default]
+    Native,
+    /// 8-bit gray (ITU-R BT.601 luma of RGB; amplitude scaled to 8 bits): a third of
+    /// the size, for committed fixtures.
+    Gray8,
+    /// No intensity folder.
+    None,
+}
+
 /// Renders `frames` frames of `scene` into the recording folder `dir` (created),
 /// with `camera.json`, `depth/`, `intensity/`, `background.png`, `timestamps.txt` and
-/// `groundtruth.jsonl` (joints, plus the true extremities under `extremities`).
+/// `groundtruth.jsonl` (joints, plus the true extremities under `extremities`, `null`
+/// where out of view).
 pub fn write_recording(scene: &Scene, frames: usize, dir: &Path) -> Result<SynthRecording> {
+    write_recording_with(scene, frames, dir, IntensityFormat::Native)
+}
+
+/// [`write_recording`] with a choice of intensity format.
+pub fn write_recording_with(
+    scene: &Scene,
+    frames: usize,
+    dir: &Path,
+    intensity: IntensityFormat,
+) -> Result<SynthRecording> {
     let k = scene.profile.intrinsics();
     std::fs::create_dir_all(dir.join("depth")).map_err(|e| Error::io(dir, e))?;
-    std::fs::create_dir_all(dir.join("intensity")).map_err(|e| Error::io(dir, e))?;
-    let cam = serde_json::to_string_pretty(&k).map_err(|e| Error::Json { path: dir.join("camera.json"), line: 1, message: e.to_string() })?;
-    std::fs::write(dir.join("camera.json"), cam + "\n").map_err(|e| Error::io(dir.join("camera.json"), e))?;
+    if intensity != IntensityFormat::None {
+        std::fs::create_dir_all(dir.join("intensity")).map_err(|e| Error::io(dir, e))?;
+    }
+    let cam = serde_json::to_string_pretty(&k).map_err(|e| Error::Json {
+        path: dir.join("camera.json"),
+        line: 1,
+        message: e.to_string(),
+    })?;
+    std::fs::write(dir.join("camera.json"), cam + "\n")
+        .map_err(|e| Error::io(dir.join("camera.json"), e))?;
     let bg = scene.render_background();
     write_png_u16(&dir.join("background.png"), k.width, k.height, &bg.depth)?;
     let mut stamps = String::new();
@@ -35,13 +66,35 @@ pub fn write_recording(scene: &Scene, frames: usize, dir: &Path) -> Result<Synth
         let f = scene.render(i);
         let name = format!("{i:06}.png");
         write_png_u16(&dir.join("depth").join(&name), k.width, k.height, &f.depth)?;
-        match &f.intensity {
-            IntensityImage::Rgb8(v) => write_png_rgb8(&dir.join("intensity").join(&name), k.width, k.height, v)?,
-            IntensityImage::Gray16(v) => write_png_u16(&dir.join("intensity").join(&name), k.width, k.height, v)?,
+        let ipath = dir.join("intensity").join(&name);
+        match (intensity, &f.intensity) {
+            (IntensityFormat::None, _) => {}
+            (IntensityFormat::Native, IntensityImage::Rgb8(v)) => {
+                write_png_rgb8(&ipath, k.width, k.height, v)?
+            }
+            (IntensityFormat::Native, IntensityImage::Gray16(v)) => {
+                write_png_u16(&ipath, k.width, k.height, v)?
+            }
+            (IntensityFormat::Gray8, img) => {
+                let g: Vec<u8> = match img {
+                    IntensityImage::Rgb8(v) => v
+                        .chunks_exact(3)
+                        .map(|c| {
+                            (0.299 * c[0] as f32 + 0.587 * c[1] as f32 + 0.114 * c[2] as f32)
+                                .round() as u8
+                        })
+                        .collect(),
+                    IntensityImage::Gray16(v) => v.iter().map(|&a| (a >> 8) as u8).collect(),
+                };
+                crate::io::write_png_gray8(&ipath, k.width, k.height, &g)?;
+            }
         }
         let stamp = (i as f64 * 1e9 / k.fps).round() as i64;
         let _ = writeln!(stamps, "{stamp}");
-        let sk = f.skeleton.as_ref().expect("a rendered person has a skeleton");
+        let sk = f
+            .skeleton
+            .as_ref()
+            .expect("a rendered person has a skeleton");
         let _ = write!(gt, "{{\"frame\": {i}, \"joints\": {{");
         for (j, n) in JOINT_NAMES.iter().enumerate() {
             if j > 0 {
@@ -64,7 +117,9 @@ pub fn write_recording(scene: &Scene, frames: usize, dir: &Path) -> Result<Synth
         }
         gt.push_str("}}\n");
     }
-    std::fs::write(dir.join("timestamps.txt"), stamps).map_err(|e| Error::io(dir.join("timestamps.txt"), e))?;
-    std::fs::write(dir.join("groundtruth.jsonl"), gt).map_err(|e| Error::io(dir.join("groundtruth.jsonl"), e))?;
+    std::fs::write(dir.join("timestamps.txt"), stamps)
+        .map_err(|e| Error::io(dir.join("timestamps.txt"), e))?;
+    std::fs::write(dir.join("groundtruth.jsonl"), gt)
+        .map_err(|e| Error::io(dir.join("groundtruth.jsonl"), e))?;
     Ok(SynthRecording { frames })
 }

@@ -1,0 +1,91 @@
+//! Per-frame latency, one module per stage plus the full frame, in both camera
+//! profiles. `cargo bench -p geoskel-benches`.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use geoskel_benches::prepare;
+use geoskel_core::geodesic::{geodesic_grid, reference, Csr, GeodesicMap, RadixHeap};
+use geoskel_core::graph::{build_graph, Graph};
+use geoskel_core::preprocess::{median_filter, Roi, SelectionNetwork};
+use geoskel_core::synth::CameraProfile;
+use geoskel_core::Pose;
+use std::hint::black_box;
+
+fn full_frame(c: &mut Criterion) {
+    let mut g = c.benchmark_group("frame");
+    for profile in CameraProfile::ALL {
+        let mut p = prepare(profile, 8);
+        g.throughput(Throughput::Elements(p.foreground as u64));
+        let mut pose = Pose::default();
+        let mut i = 0;
+        g.bench_function(BenchmarkId::new("track", profile.name()), |b| {
+            b.iter(|| {
+                i = (i + 1) % p.frames.len();
+                p.tracker
+                    .track(
+                        black_box(&p.frames[i]),
+                        None,
+                        i as i64 * 33_333_333,
+                        &mut pose,
+                    )
+                    .unwrap();
+            })
+        });
+    }
+    g.finish();
+}
+
+fn median(c: &mut Criterion) {
+    let mut g = c.benchmark_group("median");
+    for profile in CameraProfile::ALL {
+        let p = prepare(profile, 1);
+        let k = p.tracker.camera();
+        let (w, h) = (k.width as usize, k.height as usize);
+        let roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let mut out = vec![0u16; w * h];
+        g.throughput(Throughput::Elements((w * h) as u64));
+        for r in [1usize, 2] {
+            let net = SelectionNetwork::median((2 * r + 1) * (2 * r + 1));
+            g.bench_function(
+                BenchmarkId::new(format!("{}x{}", 2 * r + 1, 2 * r + 1), profile.name()),
+                |b| b.iter(|| median_filter(&net, r, black_box(&p.frames[0]), w, h, roi, &mut out)),
+            );
+        }
+    }
+    g.finish();
+}
+
+fn graph_and_geodesic(c: &mut Criterion) {
+    let mut g = c.benchmark_group("geodesic");
+    for profile in CameraProfile::ALL {
+        let p = prepare(profile, 1);
+        let t = &p.tracker;
+        let fg = t.foreground();
+        let n = fg.width * fg.height;
+        let src = t.center_pixel().expect("centre") as usize;
+        g.throughput(Throughput::Elements(fg.count as u64));
+        let mut graph = Graph::new(fg.width, fg.height);
+        let inv_f = 1.0 / t.camera().fx.min(t.camera().fy) as f32;
+        g.bench_function(BenchmarkId::new("graph", profile.name()), |b| {
+            b.iter(|| build_graph(&t.config().graph, black_box(fg), inv_f, &mut graph))
+        });
+        let mut heap = RadixHeap::new(n);
+        let mut map = GeodesicMap::new(n);
+        g.bench_function(BenchmarkId::new("radix_heap", profile.name()), |b| {
+            b.iter(|| geodesic_grid(black_box(&graph), src, &mut heap, &mut map))
+        });
+        let csr = Csr::from_grid(&graph);
+        g.bench_function(
+            BenchmarkId::new("binary_heap_reference", profile.name()),
+            |b| b.iter(|| reference::dijkstra(black_box(&csr), src)),
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(benches, full_frame, median, graph_and_geodesic);
+criterion_main!(benches);

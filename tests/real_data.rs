@@ -1,0 +1,75 @@
+//! The real Kinect recordings of ../shared/data (UTD-MHAD): every frame gives a pose
+//! with a truthful state, no error, no panic. They do not start in a T-pose, so the
+//! tracker stays `calibrating` (a later issue initialises from any upright pose); the
+//! body centre must still be found in every frame with a person.
+
+use geoskel_core::io::{Frame, Recording};
+use geoskel_core::{Landmark, Pose, TrackState, Tracker, TrackerConfig};
+use std::path::PathBuf;
+
+/// `GEOSKEL_DATA`, else `../shared/data` beside the workspace (where CI puts it).
+fn data_dir() -> PathBuf {
+    std::env::var_os("GEOSKEL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
+}
+
+#[test]
+fn every_real_recording_tracks_without_error() {
+    let root = data_dir().join("utd_mhad");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e} (set GEOSKEL_DATA to the shared data folder)",
+                root.display()
+            )
+        })
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("camera.json").exists())
+        .collect();
+    dirs.sort();
+    assert!(
+        dirs.len() >= 30,
+        "expected the 32 UTD-MHAD recordings, found {}",
+        dirs.len()
+    );
+    let mut frames_total = 0;
+    for dir in &dirs {
+        let rec = Recording::open(dir).unwrap();
+        let mut tracker =
+            Tracker::new(TrackerConfig::default(), *rec.camera(), rec.background()).unwrap();
+        let mut frame = Frame::default();
+        let mut pose = Pose::default();
+        let mut with_center = 0;
+        for i in 0..rec.len() {
+            rec.read_frame(i, &mut frame).unwrap();
+            tracker
+                .track(&frame.depth, None, frame.stamp_ns, &mut pose)
+                .unwrap();
+            assert_eq!(pose.frame, i as u64);
+            assert!(matches!(
+                pose.state,
+                TrackState::Calibrating | TrackState::Tracking | TrackState::Lost
+            ));
+            for p in pose.landmarks.iter().flatten() {
+                assert!(
+                    p.iter().all(|v| v.is_finite()),
+                    "{}: frame {i}: non-finite landmark",
+                    dir.display()
+                );
+            }
+            if pose.state != TrackState::Tracking {
+                assert!(pose.joints.is_none());
+            }
+            with_center += pose.landmark(Landmark::Center).is_some() as usize;
+        }
+        assert_eq!(
+            with_center,
+            rec.len(),
+            "{}: body centre missing in some frames",
+            dir.display()
+        );
+        frames_total += rec.len();
+    }
+    assert!(frames_total > 2000);
+}

@@ -33,7 +33,8 @@ pub struct LandmarkConfig {
     /// Cap of the gate, metres. Default 0.8.
     pub gate_max_m: f32,
     /// Cost added to a label whose limb attaches on the wrong side of the body or at
-    /// the wrong end (arms above the centre, legs below), metres. Default 0.6.
+    /// the wrong end (arms above the centre, legs below), in units of the gate (a miss
+    /// costs 1). Default 0.6.
     pub side_penalty_m: f32,
     /// How far past the body's midline an attachment may lie before the side penalty
     /// applies, metres. Default 0.04.
@@ -388,11 +389,14 @@ pub fn assign_labels(
             let e = &ext.items[d];
             let c = norm(sub(e.pos, pred));
             if c <= g {
-                cost[l][d] = c + side_penalty(config, l, e, center);
+                // Normalised by the gate, so that a label long unseen (wide gate) does
+                // not take a region another label holds close by.
+                cost[l][d] = c / g + side_penalty(config, l, e, center);
             }
         }
     }
-    // Depth-first search over assignments; leaving a label unassigned costs its gate.
+    // Depth-first search over assignments; leaving a label unassigned costs 1 (a
+    // match at the edge of its gate).
     let mut best = [None; 5];
     let mut best_cost = f32::INFINITY;
     let mut cur = [None; 5];

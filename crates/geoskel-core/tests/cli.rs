@@ -1,4 +1,6 @@
-//! The `track` command: output format, determinism, exit codes.
+//! The `track` command: output format, determinism, exit codes. (Here rather than in
+//! the top-level tests crate because cargo builds a binary for its own package's
+//! integration tests only.)
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,7 +21,7 @@ fn track() -> Command {
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../fixtures")
+        .join("../../fixtures")
         .join(name)
 }
 

@@ -253,7 +253,7 @@ impl SelectionNetwork {
 
     /// Applies the network to `LANES` independent inputs at once.
     #[inline]
-    fn apply<const LANES: usize>(&self, v: &mut [[u16; LANES]]) {
+    fn apply<T: Ord + Copy, const LANES: usize>(&self, v: &mut [[T; LANES]]) {
         for &(a, b) in &self.pairs {
             let (a, b) = (a as usize, b as usize);
             let (lo, hi) = if a < b {
@@ -273,7 +273,7 @@ impl SelectionNetwork {
     }
 }
 
-const LANES: usize = 16;
+const LANES: usize = 32;
 
 /// Median filter of a 16-bit image inside `roi`, borders replicated; writes `out` only
 /// inside `roi`. All window samples count, zeros ("no measurement") included, as in
@@ -299,9 +299,12 @@ pub fn median_filter(
         }
         return;
     }
-    let mut lanes = [[0u16; LANES]; 25];
+    // Lanes hold `value ^ 0x8000` as i16: the order of u16 values maps onto signed
+    // order, whose min / max the baseline x86-64 vector instructions have.
+    let mut lanes = [[0i16; LANES]; 25];
     let lanes = &mut lanes[..side * side];
     let clamp_x = |x: isize| x.clamp(0, width as isize - 1) as usize;
+    let bias = |v: u16| (v ^ 0x8000) as i16;
     for y in roi.y0..roi.y1 {
         let mut rows = [0usize; 5];
         for (dy, r) in rows.iter_mut().enumerate().take(side) {
@@ -318,12 +321,14 @@ pub fn median_filter(
                     let lane = &mut lanes[dy * side + dx];
                     if interior {
                         let start = x + dx - radius;
-                        lane.copy_from_slice(&row[start..start + LANES]);
+                        for (v, &s) in lane.iter_mut().zip(&row[start..start + LANES]) {
+                            *v = bias(s);
+                        }
                     } else {
                         for (l, v) in lane.iter_mut().enumerate() {
                             let xx =
                                 clamp_x(x as isize + l as isize + dx as isize - radius as isize);
-                            *v = row[xx];
+                            *v = bias(row[xx]);
                         }
                     }
                 }
@@ -331,7 +336,9 @@ pub fn median_filter(
             net.apply(lanes);
             let m = &lanes[net.n / 2];
             let o = y * width + x;
-            out[o..o + n].copy_from_slice(&m[..n]);
+            for (d, &v) in out[o..o + n].iter_mut().zip(&m[..n]) {
+                *d = (v as u16) ^ 0x8000;
+            }
             x += LANES;
         }
     }

@@ -123,6 +123,34 @@ pub enum Error {
         /// The number of frames.
         len: usize,
     },
+    /// A URDF body model cannot be parsed.
+    #[error("body model: {message}")]
+    Urdf {
+        /// The parser's message.
+        message: String,
+    },
+    /// A URDF body model lacks a link the skeleton needs.
+    #[error("body model: missing the link `{joint}` (expected links named like the 16 joints of FORMATS.md)")]
+    UrdfMissingJoint {
+        /// The missing name.
+        joint: String,
+    },
+    /// A URDF body model is not a tree.
+    #[error("body model: joint `{joint}` closes a cycle or gives link `{link}` a second parent")]
+    UrdfCycle {
+        /// The joint that closes the cycle.
+        joint: String,
+        /// The link with two parents.
+        link: String,
+    },
+    /// A URDF joint of a kind the skeleton cannot use.
+    #[error("body model: joint `{joint}` is {kind}; expected revolute, continuous, fixed, or one floating root")]
+    UrdfJointType {
+        /// The joint.
+        joint: String,
+        /// Its type.
+        kind: String,
+    },
     /// A configuration value is out of range.
     #[error("config `{field}` must be {expected}, got {got}")]
     Config {

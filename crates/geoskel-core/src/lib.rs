@@ -35,6 +35,7 @@ pub mod graph;
 pub mod landmarks;
 pub mod pose;
 pub mod preprocess;
+pub mod skeleton;
 pub mod tracker;
 
 #[cfg(feature = "io")]

@@ -87,5 +87,32 @@ fn graph_and_geodesic(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, full_frame, median, graph_and_geodesic);
+fn ik(c: &mut Criterion) {
+    use geoskel_core::ik::{IkConfig, IkSolver};
+    use geoskel_core::skeleton::SkeletonModel;
+    let model = SkeletonModel::default_body();
+    let d = model.dofs();
+    let mut solver = IkSolver::new(model.clone(), IkConfig::default());
+    let mut prev = vec![0.0; d];
+    prev[2] = 2.5;
+    let mut truth = prev.clone();
+    for (j, v) in truth.iter_mut().enumerate().skip(6) {
+        *v = 0.05 * ((j % 5) as f64 - 2.0);
+    }
+    let mut kin = model.kinematics();
+    model.forward(&truth, &mut kin);
+    let mut targets = [None; 16];
+    for j in [0, 1, 3, 5, 6, 8, 9, 11, 12, 14, 15] {
+        targets[j] = Some(kin.pos[model.joint_node(j)]);
+    }
+    let mut q = prev.clone();
+    c.bench_function("ik/gauss_newton_31dof_11_targets", |b| {
+        b.iter(|| {
+            q.copy_from_slice(&prev);
+            solver.solve(black_box(&targets), &[1.0; 16], &prev, &mut q)
+        })
+    });
+}
+
+criterion_group!(benches, full_frame, median, graph_and_geodesic, ik);
 criterion_main!(benches);

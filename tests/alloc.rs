@@ -1,6 +1,8 @@
 //! `Tracker::track` allocates nothing after the first frame, in every state:
 //! calibrating, tracking, lost (no person) and back.
 
+use geoskel_core::ik::{IkConfig, IkSolver};
+use geoskel_core::skeleton::{SkeletonModel, ROOT_DOFS};
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
 use geoskel_core::{Pose, TrackState, Tracker, TrackerConfig};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -86,4 +88,29 @@ fn track_allocates_nothing_after_the_first_frame() {
             "{profile:?}: not tracking again after the person came back"
         );
     }
+
+    // The Gauss–Newton fit, warm-started frame after frame, allocates nothing either.
+    let model = SkeletonModel::default_body();
+    let d = model.dofs();
+    let mut solver = IkSolver::new(model.clone(), IkConfig::default());
+    let mut q = vec![0.0; d];
+    q[2] = 2.5;
+    let mut kin = model.kinematics();
+    let mut targets = [None; 16];
+    let mut q_prev = q.clone();
+    let mut truth = q.clone();
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    for frame in 0..50 {
+        truth.copy_from_slice(&q_prev);
+        truth[ROOT_DOFS + (frame % (d - ROOT_DOFS))] += 0.05;
+        model.forward(&truth, &mut kin);
+        for (j, t) in targets.iter_mut().enumerate() {
+            *t = (j % 5 != 4).then(|| kin.pos[model.joint_node(j)]);
+        }
+        solver.solve(&targets, &[1.0; 16], &q_prev, &mut q);
+        q_prev.copy_from_slice(&q);
+    }
+    COUNTING.store(false, Ordering::SeqCst);
+    assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "the IK fit allocated");
 }

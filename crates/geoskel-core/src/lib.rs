@@ -32,6 +32,7 @@ pub mod error;
 pub mod eval;
 pub mod geodesic;
 pub mod graph;
+pub mod ik;
 pub mod landmarks;
 pub mod pose;
 pub mod preprocess;

@@ -205,7 +205,7 @@ impl SkeletonModel {
                     urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
                         let a = [j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]];
                         let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-                        if !(n > 1e-9) {
+                        if n.is_nan() || n <= 1e-9 {
                             return Err(Error::Urdf {
                                 message: format!("joint `{}` has a zero axis", j.name),
                             });

@@ -54,8 +54,8 @@ fn main() {
     } else {
         args.iter().filter_map(|a| Motion::from_name(a)).collect()
     };
-    println!("| profile | body | motion | tracked | head | left hand | right hand | left foot | right foot | primary mean error | secondary mean error |");
-    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| profile | body | motion | tracked | head | left hand | right hand | left foot | right foot | primary mean error | secondary mean error | joint error (16) |");
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let profiles: Vec<CameraProfile> = match std::env::var("GEOSKEL_EVAL_PROFILE") {
         Ok(p) => CameraProfile::from_name(&p).into_iter().collect(),
         Err(_) => CameraProfile::ALL.to_vec(),
@@ -87,14 +87,15 @@ fn main() {
                 }
                 let serr: f64 = (6..11).map(|l| e.landmarks[l].mean_err()).sum::<f64>() / 5.0;
                 println!(
-                    "| {} | {:.2} m | {} | {:.1}% | {} | {:.1} mm | {:.1} mm |",
+                    "| {} | {:.2} m | {} | {:.1}% | {} | {:.1} mm | {:.1} mm | {:.1} mm |",
                     profile.name(),
                     body.height_m,
                     motion.name(),
                     100.0 * e.tracked_fraction(),
                     cells.join(" | "),
                     1000.0 * perr,
-                    1000.0 * serr
+                    1000.0 * serr,
+                    1000.0 * e.mean_joint_error()
                 );
                 if std::env::var_os("GEOSKEL_EVAL_VERBOSE").is_some() {
                     for (l, n) in LANDMARK_NAMES.iter().enumerate() {

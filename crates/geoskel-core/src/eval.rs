@@ -67,6 +67,10 @@ pub struct Evaluator {
     pub after_calibration: usize,
     /// Per landmark, in [`LANDMARK_NAMES`] order.
     pub landmarks: [LandmarkStats; 11],
+    /// Sum of fitted-joint errors per joint (frames with a fit and ground truth), metres.
+    pub joint_err_sum: [f64; 16],
+    /// Frames with a fit and ground-truth joints.
+    pub joint_frames: usize,
     started: bool,
 }
 
@@ -94,6 +98,12 @@ impl Evaluator {
             return;
         }
         self.after_calibration += 1;
+        if let (Some(f), Some(j)) = (pose.joints.as_ref(), joints) {
+            self.joint_frames += 1;
+            for k in 0..16 {
+                self.joint_err_sum[k] += dist(f[k], j[k]) as f64;
+            }
+        }
         for l in 0..11 {
             let s = &mut self.landmarks[l];
             let primary = (1..=5).contains(&l);
@@ -116,6 +126,34 @@ impl Evaluator {
                 }
             }
         }
+    }
+
+    /// Mean error of fitted joint `k`, metres (NaN without fits).
+    pub fn joint_error(&self, k: usize) -> f64 {
+        self.joint_err_sum[k] / self.joint_frames as f64
+    }
+
+    /// Mean error over the 16 fitted joints, metres (NaN without fits).
+    pub fn mean_joint_error(&self) -> f64 {
+        self.joint_err_sum.iter().sum::<f64>() / (16.0 * self.joint_frames as f64)
+    }
+
+    /// A table of the per-joint errors.
+    pub fn joint_table(&self) -> String {
+        let mut s = String::from("joint            mean error\n");
+        for (k, name) in crate::pose::JOINT_NAMES.iter().enumerate() {
+            s.push_str(&format!(
+                "{name:<16} {:>7.1} mm\n",
+                1000.0 * self.joint_error(k)
+            ));
+        }
+        s.push_str(&format!(
+            "{:<16} {:>7.1} mm over {} frames\n",
+            "all 16",
+            1000.0 * self.mean_joint_error(),
+            self.joint_frames
+        ));
+        s
     }
 
     /// Fraction of frames tracked.

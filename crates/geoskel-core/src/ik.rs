@@ -77,6 +77,14 @@ pub struct IkSolver {
     mem: MemBuffer,
 }
 
+impl Clone for IkSolver {
+    fn clone(&self) -> Self {
+        let mut c = IkSolver::new(self.model.clone(), self.config.clone());
+        c.kin = self.kin.clone();
+        c
+    }
+}
+
 impl std::fmt::Debug for IkSolver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("IkSolver")

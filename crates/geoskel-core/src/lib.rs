@@ -30,6 +30,7 @@ pub mod calibration;
 pub mod camera;
 pub mod error;
 pub mod eval;
+pub mod fit;
 pub mod geodesic;
 pub mod graph;
 pub mod ik;

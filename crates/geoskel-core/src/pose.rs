@@ -124,8 +124,12 @@ pub struct Timings {
     pub total_us: u32,
 }
 
+/// Most degrees of freedom a body model may have (the length of
+/// [`Pose::joint_angles`]).
+pub const MAX_DOFS: usize = 64;
+
 /// The result of tracking one frame. Plain data; no allocation.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
     /// 0-based index of the input frame.
     pub frame: u64,
@@ -135,15 +139,44 @@ pub struct Pose {
     pub state: TrackState,
     /// The landmarks in camera coordinates (metres), `None` where not found.
     pub landmarks: [Option<[f32; 3]>; 11],
-    /// The fitted joints, metres, camera frame (none before skeleton fitting).
+    /// The fitted joints, metres, camera frame (`None` unless tracking).
     pub joints: Option<[[f32; 3]; 16]>,
+    /// The fitted pose vector q (`joint_angles[..dofs]`), in the order of the body
+    /// model's degrees of freedom; `dofs` is 0 when there is no fit.
+    pub joint_angles: [f32; MAX_DOFS],
+    /// Number of valid entries of `joint_angles`.
+    pub dofs: usize,
+    /// Root-mean-square distance of the fit's targets from its joints, metres.
+    pub fit_rms_m: f32,
     /// Per-stage wall time.
     pub timings: Timings,
     /// Number of foreground pixels.
     pub foreground_pixels: u32,
 }
 
+impl Default for Pose {
+    fn default() -> Self {
+        Pose {
+            frame: 0,
+            stamp_ns: 0,
+            state: TrackState::default(),
+            landmarks: [None; 11],
+            joints: None,
+            joint_angles: [0.0; MAX_DOFS],
+            dofs: 0,
+            fit_rms_m: 0.0,
+            timings: Timings::default(),
+            foreground_pixels: 0,
+        }
+    }
+}
+
 impl Pose {
+    /// The fitted pose vector (empty when there is no fit).
+    pub fn angles(&self) -> &[f32] {
+        &self.joint_angles[..self.dofs]
+    }
+
     /// The landmark `l`.
     pub fn landmark(&self, l: Landmark) -> Option<[f32; 3]> {
         self.landmarks[l as usize]

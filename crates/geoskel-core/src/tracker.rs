@@ -7,14 +7,17 @@ use crate::calibration::{
 };
 use crate::camera::{Intrinsics, Projection};
 use crate::error::{Error, Result};
+use crate::fit::FitConfig;
 use crate::geodesic::{geodesic_grid, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
+use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
     assign_labels, find_extremities, section_centroid, walk_to, ComponentScratch, Extremities,
     LabelTracks, LandmarkConfig,
 };
-use crate::pose::{Landmark, Pose, TrackState, PRIMARY};
+use crate::pose::{joint, Landmark, Pose, TrackState, MAX_DOFS, PRIMARY};
 use crate::preprocess::{Foreground, Preprocess, PreprocessConfig};
+use crate::skeleton::SkeletonModel;
 
 /// τ multipliers tried when the person's τ leaves limbs joined.
 const RETRY_TAU_FACTORS: [f32; 2] = [1.12, 1.25];
@@ -34,6 +37,10 @@ pub struct TrackerConfig {
     pub calibration: CalibrationConfig,
     /// Tracking-state rules.
     pub state: StateConfig,
+    /// Landmark-to-joint correction of the skeleton fit.
+    pub fit: FitConfig,
+    /// The Gauss–Newton skeleton fit.
+    pub ik: IkConfig,
 }
 
 /// When the tracker declares a person present or lost.
@@ -118,6 +125,12 @@ pub struct Tracker {
     measures: Option<BodyMeasures>,
     tracks: LabelTracks,
     weak_since_s: f32,
+    ik: IkSolver,
+    /// Head centre to mid-ankle of the model at scale 1, zero pose, metres.
+    model_height: f64,
+    q: Vec<f64>,
+    q_prev: Vec<f64>,
+    fit_ready: bool,
 }
 
 impl Tracker {
@@ -131,7 +144,44 @@ impl Tracker {
         camera: Intrinsics,
         background: Option<&[u16]>,
     ) -> Result<Self> {
+        Self::with_model(config, camera, background, SkeletonModel::default_body())
+    }
+
+    /// [`Tracker::new`] with the user's body model (see [`SkeletonModel::from_urdf_file`]).
+    ///
+    /// Fails as [`Tracker::new`], and with [`Error::Config`] for a model of more than
+    /// [`MAX_DOFS`] degrees of freedom.
+    pub fn with_model(
+        config: TrackerConfig,
+        camera: Intrinsics,
+        background: Option<&[u16]>,
+        model: SkeletonModel,
+    ) -> Result<Self> {
         camera.validate()?;
+        if model.dofs() > MAX_DOFS {
+            return Err(Error::Config {
+                field: "skeleton",
+                expected: "a body model of at most 64 degrees of freedom",
+                got: model.dofs() as f64,
+            });
+        }
+        let model_height = {
+            let mut k = model.kinematics();
+            model.forward(&vec![0.0; model.dofs()], &mut k);
+            let j = model.joints(&k);
+            let head = j[joint::HEAD];
+            let (a, b) = (j[joint::LEFT_FOOT], j[joint::RIGHT_FOOT]);
+            let mid = [
+                0.5 * (a[0] + b[0]),
+                0.5 * (a[1] + b[1]),
+                0.5 * (a[2] + b[2]),
+            ];
+            (((head[0] - mid[0]).powi(2) + (head[1] - mid[1]).powi(2) + (head[2] - mid[2]).powi(2))
+                as f64)
+                .sqrt()
+                .max(0.1)
+        };
+        let d = model.dofs();
         validate_config(&config)?;
         let (w, h) = (camera.width as usize, camera.height as usize);
         let n = w * h;
@@ -171,6 +221,11 @@ impl Tracker {
             measures: None,
             tracks: LabelTracks::default(),
             weak_since_s: 0.0,
+            ik: IkSolver::new(model, config.ik.clone()),
+            model_height,
+            q: vec![0.0; d],
+            q_prev: vec![0.0; d],
+            fit_ready: false,
             config,
             camera,
         })
@@ -308,12 +363,20 @@ impl Tracker {
             }
         }
         let t4 = Instant::now();
+        // 6. Skeleton fit.
+        if self.state == TrackState::Tracking {
+            self.fit_skeleton(out);
+        } else {
+            self.fit_ready = false;
+        }
+        let t5 = Instant::now();
         out.state = self.state;
         let us = |a: Instant, b: Instant| (b - a).as_micros().min(u32::MAX as u128) as u32;
         out.timings.preprocess_us = us(t0, t1);
         out.timings.graph_us = us(t1, t2);
         out.timings.geodesic_us = us(t2, t3);
         out.timings.landmarks_us = us(t3, t4);
+        out.timings.ik_us = us(t4, t5);
         out.timings.total_us = us(t0, Instant::now());
         Ok(())
     }
@@ -426,6 +489,10 @@ impl Tracker {
         if self.obs_len >= need {
             let m = calibration::measure(&cc, &self.obs[..self.obs_len]);
             self.measures = Some(m);
+            // Segment lengths to the person: head centre to ankles is 0.896 of height.
+            let s = 0.896 * m.height_m as f64 / self.model_height;
+            self.ik.model_mut().scale_all(s);
+            self.fit_ready = false;
             self.tracks = LabelTracks::start(center, pos);
             self.state = TrackState::Tracking;
             self.weak_since_s = 0.0;
@@ -484,6 +551,36 @@ impl Tracker {
         }
         let ext = self.ext;
         self.secondary(&ext, lab, out);
+    }
+
+    /// Fits the skeleton to this frame's landmarks (warm start and prior: the previous
+    /// fit; on the first frame, the T-pose at the centre).
+    fn fit_skeleton(&mut self, out: &mut Pose) {
+        let Some(m) = self.measures else { return };
+        let targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks);
+        let weights = [1.0f64; 16];
+        if !self.fit_ready {
+            self.q.fill(0.0);
+            let c = out.landmarks[Landmark::Center as usize].unwrap_or([0.0, 0.0, 2.5]);
+            // The pelvis lies a little below and behind the centre point.
+            self.q[0] = c[0] as f64;
+            self.q[1] = c[1] as f64 + 0.05 * m.height_m as f64;
+            self.q[2] = c[2] as f64 + 0.08;
+            self.q_prev.copy_from_slice(&self.q);
+            for _ in 0..4 {
+                self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
+                self.q_prev.copy_from_slice(&self.q);
+            }
+            self.fit_ready = true;
+        }
+        self.q_prev.copy_from_slice(&self.q);
+        let rep = self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
+        out.joints = Some(self.ik.model().joints(self.ik.kinematics()));
+        out.dofs = self.q.len();
+        for (o, &v) in out.joint_angles.iter_mut().zip(&self.q) {
+            *o = v as f32;
+        }
+        out.fit_rms_m = rep.rms_m as f32;
     }
 
     /// Chest, elbows and knees at the person's geodesic distances from the centre,

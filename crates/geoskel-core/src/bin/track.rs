@@ -143,6 +143,10 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 eval.after_calibration
             );
             print!("{}", eval.table());
+            if eval.joint_frames > 0 {
+                println!("skeleton joint errors:");
+                print!("{}", eval.joint_table());
+            }
         } else if gt.is_some() {
             println!("landmark errors: none (never left calibration)");
         }

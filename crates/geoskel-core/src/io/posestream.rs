@@ -72,7 +72,19 @@ pub fn write_pose_line(out: &mut String, pose: &Pose, opts: PoseStreamOptions) {
             None => out.push_str("null"),
         }
     }
-    out.push_str("}, \"joint_angles\": null");
+    out.push_str("}, \"joint_angles\": ");
+    if pose.dofs == 0 {
+        out.push_str("null");
+    } else {
+        out.push('[');
+        for (i, &a) in pose.angles().iter().enumerate() {
+            if i > 0 {
+                out.push_str(", ");
+            }
+            num(out, a);
+        }
+        out.push(']');
+    }
     if opts.timings {
         let t = &pose.timings;
         let _ = write!(

@@ -1,0 +1,144 @@
+//! From landmarks to skeleton-fit targets: landmarks lie on the visible surface at the
+//! extremities, joints are centres inside the body. Each target is the landmark moved
+//! to where its joint should be: back along the limb from a tip, and away from the
+//! camera (along the viewing ray) by the part's depth behind its visible surface.
+
+use crate::calibration::BodyMeasures;
+use crate::pose::{joint, Landmark};
+
+/// Settings of the landmark-to-joint correction, as fractions of body height.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct FitConfig {
+    /// Move surface landmarks away from the camera by the part's depth (off: targets
+    /// are the landmarks themselves, for comparison). Default on.
+    pub surface_correction: bool,
+    /// Palm centre behind the hand tip, along the forearm (0.6 × hand = 0.065 H).
+    pub hand_tip_to_palm: f32,
+    /// Head centre below the visible top of the head (0.066 H).
+    pub head_top_to_centre: f32,
+    /// Depth of the elbow behind the arm's visible cross-section centroid (0.016 H:
+    /// two thirds of the arm's radius, the centroid of a half ring).
+    pub elbow_depth: f32,
+    /// The same for the knee (0.022 H).
+    pub knee_depth: f32,
+    /// Depth of the spine joint behind the chest landmark (0.045 H).
+    pub spine_depth: f32,
+    /// Ankle above the toe tip (0.02 H) ...
+    pub toe_to_ankle_up: f32,
+    /// ... and behind it, away from the camera, for feet that point at it (0.1 H).
+    pub toe_to_ankle_back: f32,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            surface_correction: true,
+            hand_tip_to_palm: 0.065,
+            head_top_to_centre: 0.066,
+            elbow_depth: 0.016,
+            knee_depth: 0.022,
+            spine_depth: 0.045,
+            toe_to_ankle_up: 0.02,
+            toe_to_ankle_back: 0.1,
+        }
+    }
+}
+
+fn ray(p: [f32; 3]) -> [f64; 3] {
+    let n = ((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) as f64)
+        .sqrt()
+        .max(1e-9);
+    [p[0] as f64 / n, p[1] as f64 / n, p[2] as f64 / n]
+}
+
+fn along(p: [f32; 3], d: [f64; 3], s: f64) -> [f64; 3] {
+    [
+        p[0] as f64 + d[0] * s,
+        p[1] as f64 + d[1] * s,
+        p[2] as f64 + d[2] * s,
+    ]
+}
+
+/// The joint targets of one frame's landmarks.
+pub fn targets(
+    config: &FitConfig,
+    m: &BodyMeasures,
+    lm: &[Option<[f32; 3]>; 11],
+) -> [Option<[f64; 3]>; 16] {
+    let h = m.height_m as f64;
+    let mut t = [None; 16];
+    let on = config.surface_correction;
+    let k = |v: f32| if on { v as f64 * h } else { 0.0 };
+    let g = |l: Landmark| lm[l as usize];
+    if let Some(p) = g(Landmark::Head) {
+        // Down (camera y) to the head's centre, and a little into it.
+        let r = ray(p);
+        let q = along(p, r, k(config.head_top_to_centre) * 0.5);
+        t[joint::HEAD] = Some([q[0], q[1] + k(config.head_top_to_centre), q[2]]);
+    }
+    for (hand, elbow, jh, je) in [
+        (
+            Landmark::LeftHand,
+            Landmark::LeftElbow,
+            joint::LEFT_HAND,
+            joint::LEFT_ELBOW,
+        ),
+        (
+            Landmark::RightHand,
+            Landmark::RightElbow,
+            joint::RIGHT_HAND,
+            joint::RIGHT_ELBOW,
+        ),
+    ] {
+        if let Some(e) = g(elbow) {
+            t[je] = Some(along(e, ray(e), k(config.elbow_depth)));
+        }
+        if let Some(p) = g(hand) {
+            let mut q = [p[0] as f64, p[1] as f64, p[2] as f64];
+            if let (Some(e), true) = (t[je], on) {
+                let d = [e[0] - q[0], e[1] - q[1], e[2] - q[2]];
+                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                if n > 1e-6 {
+                    let s = (config.hand_tip_to_palm as f64 * h).min(0.5 * n);
+                    q = [
+                        q[0] + d[0] / n * s,
+                        q[1] + d[1] / n * s,
+                        q[2] + d[2] / n * s,
+                    ];
+                }
+            }
+            t[jh] = Some(q);
+        }
+    }
+    for (foot, knee, jf, jk) in [
+        (
+            Landmark::LeftFoot,
+            Landmark::LeftKnee,
+            joint::LEFT_FOOT,
+            joint::LEFT_KNEE,
+        ),
+        (
+            Landmark::RightFoot,
+            Landmark::RightKnee,
+            joint::RIGHT_FOOT,
+            joint::RIGHT_KNEE,
+        ),
+    ] {
+        if let Some(p) = g(knee) {
+            t[jk] = Some(along(p, ray(p), k(config.knee_depth)));
+        }
+        if let Some(p) = g(foot) {
+            t[jf] = Some([
+                p[0] as f64,
+                p[1] as f64 - k(config.toe_to_ankle_up),
+                p[2] as f64 + k(config.toe_to_ankle_back),
+            ]);
+        }
+    }
+    if let Some(p) = g(Landmark::Chest) {
+        t[joint::SPINE] = Some(along(p, ray(p), k(config.spine_depth)));
+    }
+    t
+}

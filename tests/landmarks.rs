@@ -1,8 +1,9 @@
-//! Landmark accuracy on the synthetic recordings without occlusion, both camera
-//! profiles and three body sizes: head, hands and feet found and correctly labelled
-//! (within 60 mm of their own true extremity point) in at least 98% of the frames after
-//! calibration, over each profile's recordings, and in at least 95% of every single
-//! recording.
+//! Accuracy on the synthetic recordings without occlusion, both camera profiles and
+//! three body sizes: head, hands and feet found and correctly labelled (within 60 mm of
+//! their own true extremity point) in at least 98% of the frames after calibration,
+//! over each profile's recordings, and in at least 95% of every single recording; the
+//! fitted skeleton's mean error over the 16 joints at most 45 mm (Kinect) or 60 mm
+//! (time of flight), per recording and overall.
 
 use geoskel_core::eval::Evaluator;
 use geoskel_core::pose::PRIMARY;
@@ -11,6 +12,11 @@ use geoskel_core::{Pose, TrackState, Tracker, TrackerConfig, LANDMARK_NAMES};
 use geoskel_tests::{render_all, run_scene};
 
 fn check_profile(profile: CameraProfile) {
+    let bar_m = match profile {
+        CameraProfile::Kinect => 0.045,
+        CameraProfile::TimeOfFlight => 0.060,
+    };
+    let (mut joint_sum, mut joint_n) = (0.0f64, 0usize);
     let mut hits = [0usize; 5];
     let mut frames = [0usize; 5];
     let mut report = String::new();
@@ -34,6 +40,21 @@ fn check_profile(profile: CameraProfile) {
                     .all(|p| p.state == TrackState::Tracking),
                 "{profile:?} {body:?} {motion:?}: lost the person"
             );
+            let je = e.mean_joint_error();
+            report.push_str(&format!(
+                "{profile:?} {:.2} {motion:?} joints: {:.1} mm\n",
+                body.height_m,
+                1000.0 * je
+            ));
+            assert!(
+                je <= bar_m,
+                "{profile:?} {:.2} m {motion:?}: mean joint error {:.1} mm\n{}",
+                body.height_m,
+                1000.0 * je,
+                e.joint_table()
+            );
+            joint_sum += e.joint_err_sum.iter().sum::<f64>();
+            joint_n += 16 * e.joint_frames;
             for (i, l) in PRIMARY.iter().enumerate() {
                 let s = &e.landmarks[*l as usize];
                 hits[i] += s.hits;
@@ -57,6 +78,17 @@ fn check_profile(profile: CameraProfile) {
             }
         }
     }
+    let overall = joint_sum / joint_n as f64;
+    println!(
+        "{profile:?} mean joint error {:.1} mm over {} joint positions",
+        1000.0 * overall,
+        joint_n
+    );
+    assert!(
+        overall <= bar_m,
+        "{profile:?}: mean joint error {:.1} mm\n{report}",
+        1000.0 * overall
+    );
     for (i, l) in PRIMARY.iter().enumerate() {
         let rate = hits[i] as f64 / frames[i] as f64;
         println!(

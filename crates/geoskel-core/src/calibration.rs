@@ -33,6 +33,10 @@ pub struct CalibrationConfig {
     pub shank_fraction: f32,
     /// Height of the spine joint above the soles, as a fraction of body height (0.674).
     pub spine_height_fraction: f32,
+    /// The T-pose's head-top-to-toe-tips distance as a fraction of body height (0.98:
+    /// the visible top of the head lies ~1% below the crown, the toe tips ~2% above the
+    /// floor and 12% in front of the ankles).
+    pub tpose_extent_fraction: f32,
 }
 
 impl Default for CalibrationConfig {
@@ -49,6 +53,7 @@ impl Default for CalibrationConfig {
             shoulder_half_width_fraction: 0.105,
             shank_fraction: 0.36,
             spine_height_fraction: 0.674,
+            tpose_extent_fraction: 0.98,
         }
     }
 }
@@ -168,7 +173,7 @@ pub fn measure(config: &CalibrationConfig, obs: &[TPoseObservation]) -> BodyMeas
     };
     let lo = med(&|o| o.tau_low);
     let hi = med(&|o| o.tau_high);
-    let height = med(&|o| o.height_m);
+    let height = med(&|o| o.height_m) / config.tpose_extent_fraction;
     let span = med(&|o| o.span_m);
     let ch = med(&|o| o.center_height_m);
     let arm = (0.5 * span - config.shoulder_half_width_fraction * height).max(0.1);

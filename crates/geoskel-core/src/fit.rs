@@ -27,7 +27,7 @@ pub struct FitConfig {
     pub spine_depth: f32,
     /// Ankle above the toe tip (0.02 H) ...
     pub toe_to_ankle_up: f32,
-    /// ... and behind it, away from the camera, for feet that point at it (0.1 H).
+    /// ... and behind it, away from the camera, for feet that point at it (0.11 H).
     pub toe_to_ankle_back: f32,
 }
 
@@ -41,7 +41,7 @@ impl Default for FitConfig {
             knee_depth: 0.022,
             spine_depth: 0.045,
             toe_to_ankle_up: 0.02,
-            toe_to_ankle_back: 0.1,
+            toe_to_ankle_back: 0.11,
         }
     }
 }

@@ -130,6 +130,7 @@ pub struct Tracker {
     model_height: f64,
     q: Vec<f64>,
     q_prev: Vec<f64>,
+    kin_scratch: crate::skeleton::Kinematics,
     fit_ready: bool,
 }
 
@@ -182,6 +183,7 @@ impl Tracker {
                 .max(0.1)
         };
         let d = model.dofs();
+        let kin_scratch = model.kinematics();
         validate_config(&config)?;
         let (w, h) = (camera.width as usize, camera.height as usize);
         let n = w * h;
@@ -225,6 +227,7 @@ impl Tracker {
             model_height,
             q: vec![0.0; d],
             q_prev: vec![0.0; d],
+            kin_scratch,
             fit_ready: false,
             config,
             camera,
@@ -491,7 +494,7 @@ impl Tracker {
             self.measures = Some(m);
             // Segment lengths to the person: head centre to ankles is 0.896 of height.
             let s = 0.896 * m.height_m as f64 / self.model_height;
-            self.ik.model_mut().scale_all(s);
+            self.calibrate_model(s, &m);
             self.fit_ready = false;
             self.tracks = LabelTracks::start(center, pos);
             self.state = TrackState::Tracking;
@@ -551,6 +554,34 @@ impl Tracker {
         }
         let ext = self.ext;
         self.secondary(&ext, lab, out);
+    }
+
+    /// Scales the body model to the person: every segment by `s` (from the height),
+    /// then the arms so that the model's hand-tip span equals the measured one.
+    fn calibrate_model(&mut self, s: f64, m: &BodyMeasures) {
+        // The zero pose in `q` (the fit restarts after calibration anyway).
+        self.q.fill(0.0);
+        let model = self.ik.model_mut();
+        model.scale_all(s);
+        model.forward(&self.q, &mut self.kin_scratch);
+        let j = model.joints(&self.kin_scratch);
+        let d = |a: [f32; 3], b: [f32; 3]| {
+            (((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)) as f64).sqrt()
+        };
+        let shoulder = d(j[joint::LEFT_SHOULDER], j[joint::NECK]);
+        let arm = d(j[joint::LEFT_SHOULDER], j[joint::LEFT_ELBOW])
+            + d(j[joint::LEFT_ELBOW], j[joint::LEFT_HAND]);
+        let tip = self.config.fit.hand_tip_to_palm as f64 * m.height_m as f64;
+        let a = ((0.5 * m.span_m as f64 - shoulder - tip) / arm.max(0.1)).clamp(0.8, 1.25);
+        for jj in [
+            joint::LEFT_ELBOW,
+            joint::LEFT_HAND,
+            joint::RIGHT_ELBOW,
+            joint::RIGHT_HAND,
+        ] {
+            let node = model.joint_node(jj);
+            model.set_scale(node, s * a);
+        }
     }
 
     /// Fits the skeleton to this frame's landmarks (warm start and prior: the previous

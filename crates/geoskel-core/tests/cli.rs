@@ -157,3 +157,42 @@ fn failures_exit_nonzero_with_a_message() {
     let o = track().arg("--no-such-flag").output().unwrap();
     assert!(!o.status.success());
 }
+
+#[test]
+fn a_bad_body_model_is_refused_with_the_joint_named() {
+    let urdf = tmp("bad.urdf");
+    let text = geoskel_core::skeleton::DEFAULT_BODY_URDF.replace("<link name=\"left_knee\"/>", "");
+    std::fs::write(&urdf, text).unwrap();
+    let o = track()
+        .arg(fixture("tof_average_wave"))
+        .arg("--skeleton")
+        .arg(&urdf)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(e.contains("bad.urdf") && e.contains("left_knee"), "{e}");
+    // The default model written out and read back gives the same poses.
+    let good = tmp("good.urdf");
+    std::fs::write(&good, geoskel_core::skeleton::DEFAULT_BODY_URDF).unwrap();
+    let (a, b) = (tmp("skel-a.jsonl"), tmp("skel-b.jsonl"));
+    assert!(track()
+        .arg(fixture("tof_average_wave"))
+        .arg("--skeleton")
+        .arg(&good)
+        .arg("--out")
+        .arg(&a)
+        .args(["--no-timings", "-q"])
+        .status()
+        .unwrap()
+        .success());
+    assert!(track()
+        .arg(fixture("tof_average_wave"))
+        .arg("--out")
+        .arg(&b)
+        .args(["--no-timings", "-q"])
+        .status()
+        .unwrap()
+        .success());
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}

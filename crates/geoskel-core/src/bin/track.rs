@@ -16,7 +16,8 @@ const BUNDLED: &str = concat!(
 /// Track the skeleton of one person in a depth recording.
 ///
 /// Examples:
-///   track fixtures/kinect_average_wave --out poses.jsonl
+///   track fixtures/kinect_short_kick --out poses.jsonl
+///   track fixtures/tof_average_wave --skeleton my_body.urdf
 ///   track            (runs on the bundled fixture)
 #[derive(Parser, Debug)]
 #[command(name = "track", version, verbatim_doc_comment)]
@@ -29,6 +30,10 @@ struct Args {
     /// Tracker settings as JSON (TrackerConfig; missing fields keep their defaults).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The body model as URDF (links named like the 16 joints; default: an average
+    /// adult, scaled to the person during calibration).
+    #[arg(long)]
+    skeleton: Option<PathBuf>,
     /// Leave `timings_us` out of the pose stream, so that runs are byte-identical.
     #[arg(long)]
     no_timings: bool,
@@ -61,7 +66,12 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
         None => TrackerConfig::default(),
     };
-    let mut tracker = Tracker::new(config, *rec.camera(), rec.background())?;
+    let model = match &args.skeleton {
+        Some(p) => geoskel_core::skeleton::SkeletonModel::from_urdf_file(p)
+            .map_err(|e| format!("{}: {e}", p.display()))?,
+        None => geoskel_core::skeleton::SkeletonModel::default_body(),
+    };
+    let mut tracker = Tracker::with_model(config, *rec.camera(), rec.background(), model)?;
     if let Some(out) = &args.out {
         let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
         if ext != "jsonl" {

@@ -23,7 +23,8 @@ pub struct FitConfig {
     pub elbow_depth: f32,
     /// The same for the knee (0.022 H).
     pub knee_depth: f32,
-    /// Depth of the spine joint behind the chest landmark (0.045 H).
+    /// Depth of the spine joint behind the chest landmark (0.058 H, about half the
+    /// chest's depth).
     pub spine_depth: f32,
     /// Ankle above the toe tip (0.02 H) ...
     pub toe_to_ankle_up: f32,
@@ -39,7 +40,7 @@ impl Default for FitConfig {
             head_top_to_centre: 0.066,
             elbow_depth: 0.016,
             knee_depth: 0.022,
-            spine_depth: 0.045,
+            spine_depth: 0.058,
             toe_to_ankle_up: 0.02,
             toe_to_ankle_back: 0.11,
         }

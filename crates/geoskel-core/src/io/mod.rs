@@ -91,41 +91,34 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     })
 }
 
-/// Writes a 16-bit grayscale PNG.
-pub fn write_png_u16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<()> {
-    let img = image::ImageBuffer::<image::Luma<u16>, &[u16]>::from_raw(width, height, data).ok_or(
+fn write_png<P>(path: &Path, width: u32, height: u32, data: &[P::Subpixel]) -> Result<()>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    let expected = (width as usize) * (height as usize) * P::CHANNEL_COUNT as usize;
+    let img = image::ImageBuffer::<P, &[P::Subpixel]>::from_raw(width, height, data).ok_or(
         Error::BufferLength {
             what: "png",
-            expected: (width * height) as usize,
+            expected,
             got: data.len(),
         },
     )?;
     img.save(path)
         .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+}
+
+/// Writes a 16-bit grayscale PNG.
+pub fn write_png_u16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<()> {
+    write_png::<image::Luma<u16>>(path, width, height, data)
 }
 
 /// Writes an 8-bit grayscale PNG.
 pub fn write_png_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<()> {
-    let img = image::ImageBuffer::<image::Luma<u8>, &[u8]>::from_raw(width, height, data).ok_or(
-        Error::BufferLength {
-            what: "png",
-            expected: (width * height) as usize,
-            got: data.len(),
-        },
-    )?;
-    img.save(path)
-        .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    write_png::<image::Luma<u8>>(path, width, height, data)
 }
 
 /// Writes an 8-bit RGB PNG.
 pub fn write_png_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<()> {
-    let img = image::ImageBuffer::<image::Rgb<u8>, &[u8]>::from_raw(width, height, data).ok_or(
-        Error::BufferLength {
-            what: "png",
-            expected: (width * height * 3) as usize,
-            got: data.len(),
-        },
-    )?;
-    img.save(path)
-        .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    write_png::<image::Rgb<u8>>(path, width, height, data)
 }

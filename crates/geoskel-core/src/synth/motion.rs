@@ -59,16 +59,7 @@ impl BodyPose {
 
     fn lerp(&self, o: &BodyPose, t: f32) -> BodyPose {
         let l = |a: f32, b: f32| a + (b - a) * t;
-        let limb = |a: &Limb, b: &Limb| Limb {
-            abd: l(a.abd, b.abd),
-            flex: l(a.flex, b.flex),
-            bend_angle: l(a.bend_angle, b.bend_angle),
-            bend: [
-                l(a.bend[0], b.bend[0]),
-                l(a.bend[1], b.bend[1]),
-                l(a.bend[2], b.bend[2]),
-            ],
-        };
+        let limb = |a: &Limb, b: &Limb| a.lerp_limb(b, t);
         BodyPose {
             root: [
                 l(self.root[0], o.root[0]),

@@ -31,6 +31,7 @@ pub mod camera;
 pub mod error;
 pub mod eval;
 pub mod fit;
+pub mod flow;
 pub mod geodesic;
 pub mod graph;
 pub mod ik;

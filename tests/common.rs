@@ -32,6 +32,8 @@ pub struct SequenceResult {
     pub eval: Evaluator,
     /// Every pose.
     pub poses: Vec<Pose>,
+    /// Frames in which the occlusion stage ran the optical flow.
+    pub flow_frames: u64,
 }
 
 /// Tracks pre-rendered frames of `scene` with `config`.
@@ -52,10 +54,16 @@ pub fn track_frames(
             .track(&f.depth, Some(f.intensity_view()), stamp, &mut pose)
             .expect("track");
         let sk = f.skeleton.as_ref().expect("skeleton");
-        eval.add(&pose, Some(&sk.joints), Some(&sk.visible_extremities(&k)));
+        let ext = sk.visible_extremities(&k);
+        eval.add(&pose, Some(&sk.joints), Some(&ext));
+        eval.add_occlusion(&pose, &sk.joints, &ext, sk.hands_over_body());
         poses.push(pose);
     }
-    SequenceResult { eval, poses }
+    SequenceResult {
+        eval,
+        poses,
+        flow_frames: tracker.flow_frames(),
+    }
 }
 
 /// Renders and tracks `scene` for its default length with the default config.

@@ -19,10 +19,21 @@ fn main() {
         };
         let scene = Scene::new(profile, body, Motion::from_name(&args[3]).expect("motion"));
         let frames = geoskel_tests::render_all(&scene, scene.default_frames());
-        let r = geoskel_tests::track_frames(&scene, &frames, config());
+        let mut cfg = config();
+        if std::env::var_os("GEOSKEL_EVAL_NO_FLOW").is_some() {
+            cfg.occlusion.enabled = false;
+        }
+        let r = geoskel_tests::track_frames(&scene, &frames, cfg);
         for (p, f) in r.poses.iter().zip(&frames) {
             let sk = f.skeleton.as_ref().unwrap();
-            let mut line = format!("{:3} {:<11}", p.frame, p.state.as_str());
+            let over = sk.hands_over_body();
+            let mut line = format!(
+                "{:3} {:<11} {}{}",
+                p.frame,
+                p.state.as_str(),
+                if over[0] { "L" } else { "." },
+                if over[1] { "R" } else { "." }
+            );
             for (i, l) in PRIMARY.iter().enumerate() {
                 let e = p.landmarks[*l as usize].map(|q| {
                     let t = sk.extremities[i];
@@ -47,6 +58,11 @@ fn main() {
             }
             println!("{line}");
         }
+        println!("flow ran in {} frames", r.flow_frames);
+        return;
+    }
+    if args.first().map(|a| a == "--occlusion").unwrap_or(false) {
+        occlusion_table();
         return;
     }
     let motions: Vec<Motion> = if args.is_empty() {
@@ -154,5 +170,66 @@ fn config() -> geoskel_core::TrackerConfig {
             serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("config json")
         }
         Err(_) => Default::default(),
+    }
+}
+
+/// The self-occlusion table: every occluded motion, both profiles, three bodies,
+/// with and without the flow stage.
+fn occlusion_table() {
+    println!("| profile | body | motion | flow | occluded frames | both hands | left hand | right hand | joint error, occluded frames | joint error, whole sequence |");
+    println!("|---|---|---|---|---:|---:|---:|---:|---:|---:|");
+    let profiles: Vec<CameraProfile> = match std::env::var("GEOSKEL_EVAL_PROFILE") {
+        Ok(p) => CameraProfile::from_name(&p).into_iter().collect(),
+        Err(_) => CameraProfile::ALL.to_vec(),
+    };
+    for profile in profiles {
+        let mut tot = [(0usize, 0usize, 0.0f64, 0usize); 2];
+        for body in BodyShape::ALL {
+            for motion in Motion::OCCLUDED {
+                let scene = Scene::new(profile, body, motion);
+                let frames = geoskel_tests::render_all(&scene, scene.default_frames());
+                for (fi, flow) in [true, false].into_iter().enumerate() {
+                    let mut cfg = config();
+                    cfg.occlusion.enabled = flow;
+                    let r = geoskel_tests::track_frames(&scene, &frames, cfg);
+                    let o = &r.eval.occlusion;
+                    let pct = |a: usize, b: usize| {
+                        if b == 0 {
+                            "-".to_string()
+                        } else {
+                            format!("{:.1}%", 100.0 * a as f64 / b as f64)
+                        }
+                    };
+                    println!(
+                        "| {} | {:.2} m | {} | {} | {} | {} | {} | {} | {:.1} mm | {:.1} mm |",
+                        profile.name(),
+                        body.height_m,
+                        motion.name(),
+                        if flow { "on" } else { "off" },
+                        o.frames,
+                        pct(o.both_hands, o.frames),
+                        pct(o.hand_hits[0], o.hand_frames[0]),
+                        pct(o.hand_hits[1], o.hand_frames[1]),
+                        1000.0 * o.mean_joint_error(),
+                        1000.0 * r.eval.mean_joint_error()
+                    );
+                    let t = &mut tot[fi];
+                    t.0 += o.frames;
+                    t.1 += o.both_hands;
+                    t.2 += o.joint_err_sum;
+                    t.3 += o.joint_frames;
+                }
+            }
+        }
+        for (fi, t) in tot.iter().enumerate() {
+            println!(
+                "| {} | all | all | {} | {} | {:.1}% | | | {:.1} mm | |",
+                profile.name(),
+                if fi == 0 { "on" } else { "off" },
+                t.0,
+                100.0 * t.1 as f64 / t.0.max(1) as f64,
+                1000.0 * t.2 / t.3.max(1) as f64
+            );
+        }
     }
 }

@@ -71,7 +71,37 @@ pub struct Evaluator {
     pub joint_err_sum: [f64; 16],
     /// Frames with a fit and ground-truth joints.
     pub joint_frames: usize,
+    /// Self-occlusion frames (a hand in front of the body), after calibration.
+    pub occlusion: OcclusionStats,
     started: bool,
+}
+
+/// Figures over the frames of self-occlusion (see [`Evaluator::add_occlusion`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct OcclusionStats {
+    /// Frames with a hand in front of the body (after calibration).
+    pub frames: usize,
+    /// Of those, frames with both hands within [`HIT_RADIUS_M`] of their tips.
+    pub both_hands: usize,
+    /// Per hand (left, right): frames it was in front of the body, and found there.
+    pub hand_frames: [usize; 2],
+    /// Per hand: frames found within [`HIT_RADIUS_M`] while in front of the body.
+    pub hand_hits: [usize; 2],
+    /// Sum over those frames of the mean error of the 16 fitted joints, metres.
+    pub joint_err_sum: f64,
+    /// Occlusion frames with a fit.
+    pub joint_frames: usize,
+}
+
+impl OcclusionStats {
+    /// Fraction of occlusion frames with both hands found.
+    pub fn both_hands_rate(&self) -> f64 {
+        self.both_hands as f64 / self.frames.max(1) as f64
+    }
+    /// Mean joint error over the occlusion frames, metres.
+    pub fn mean_joint_error(&self) -> f64 {
+        self.joint_err_sum / self.joint_frames as f64
+    }
 }
 
 fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
@@ -125,6 +155,41 @@ impl Evaluator {
                     s.hits += 1;
                 }
             }
+        }
+    }
+
+    /// Adds the self-occlusion figures of a frame already given to
+    /// [`Evaluator::add`]: `over_body` says which hands (left, right) lie in front of
+    /// the body; such a frame counts when tracking has started.
+    pub fn add_occlusion(
+        &mut self,
+        pose: &Pose,
+        joints: &[[f32; 3]; 16],
+        extremities: &[Option<[f32; 3]>; 5],
+        over_body: [bool; 2],
+    ) {
+        if !self.started || !(over_body[0] || over_body[1]) {
+            return;
+        }
+        let o = &mut self.occlusion;
+        o.frames += 1;
+        let hit = |k: usize| match (pose.landmarks[PRIMARY[k] as usize], extremities[k]) {
+            (Some(p), Some(t)) => dist(p, t) <= HIT_RADIUS_M,
+            _ => false,
+        };
+        let (l, r) = (hit(1), hit(2));
+        if l && r {
+            o.both_hands += 1;
+        }
+        for (h, (&over, ok)) in over_body.iter().zip([l, r]).enumerate() {
+            if over {
+                o.hand_frames[h] += 1;
+                o.hand_hits[h] += ok as usize;
+            }
+        }
+        if let Some(f) = pose.joints.as_ref() {
+            o.joint_frames += 1;
+            o.joint_err_sum += (0..16).map(|k| dist(f[k], joints[k]) as f64).sum::<f64>() / 16.0;
         }
     }
 

@@ -12,23 +12,38 @@ use crate::preprocess::Roi;
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "io", serde(default))]
 pub struct FlowConfig {
-    /// Smoothness weight α, on intensities scaled to 0..1. Default 0.1 (α = 1 on that
-    /// scale recovers almost none of a few-pixel motion).
+    /// Smoothness weight α, on intensities scaled to 0..1. Default 0.05 (α = 1 on
+    /// that scale recovers almost none of a few-pixel motion; 0.1 blurs a moving
+    /// forearm into the still body behind it more).
     pub alpha: f32,
-    /// Jacobi iterations per frame. Default 100.
+    /// Jacobi iterations per pyramid level. Default 40.
     pub iterations: usize,
+    /// Pyramid levels, coarse to fine, each half the size of the one below (1 = the
+    /// full resolution only). Default 3: motions of up to about 10 pixels per frame.
+    pub levels: usize,
+    /// Start from the previous frame's flow when it was computed on the frame pair
+    /// just before. Default true.
+    pub warm_start: bool,
+    /// Low-pass filter the flow components (5×5 binomial, as in the paper). Default
+    /// false (measured: it widens the flow's blur across a limb's boundary and
+    /// loses hands in occlusion; the inputs are low-pass filtered (3×3) either way).
+    pub smooth: bool,
 }
 
 impl Default for FlowConfig {
     fn default() -> Self {
         FlowConfig {
-            alpha: 0.1,
-            iterations: 100,
+            alpha: 0.05,
+            iterations: 40,
+            levels: 3,
+            warm_start: true,
+            smooth: false,
         }
     }
 }
 
-/// Buffers of the flow: the field itself (warm start) and the per-pixel terms.
+/// Buffers of the flow at one resolution: the field itself (warm start) and the
+/// per-pixel terms.
 #[derive(Debug, Clone)]
 pub struct Flow {
     /// Width in pixels.
@@ -67,11 +82,11 @@ impl Flow {
 }
 
 /// Horn and Schunck's derivative estimates at pixel `(x, y)`: averages of the first
-/// differences over the 2×2×2 cube (clamped at the border).
+/// differences over the 2×2×2 cube (clamped at the region's border).
 #[inline]
-fn derivatives(i0: &[f32], i1: &[f32], w: usize, h: usize, x: usize, y: usize) -> (f32, f32, f32) {
-    let x1 = (x + 1).min(w - 1);
-    let y1 = (y + 1).min(h - 1);
+fn derivatives(i0: &[f32], i1: &[f32], w: usize, roi: Roi, x: usize, y: usize) -> (f32, f32, f32) {
+    let x1 = (x + 1).min(roi.x1 - 1);
+    let y1 = (y + 1).min(roi.y1 - 1);
     let a = |img: &[f32], xx: usize, yy: usize| img[yy * w + xx];
     let ex = 0.25
         * ((a(i0, x1, y) - a(i0, x, y))
@@ -91,55 +106,618 @@ fn derivatives(i0: &[f32], i1: &[f32], w: usize, h: usize, x: usize, y: usize) -
     (ex, ey, et)
 }
 
-/// The Laplacian-style neighbourhood average of Horn and Schunck (1/6 for the four
-/// edge neighbours, 1/12 for the corners), over the region, clamped at its border.
-#[inline]
-fn average(f: &[f32], w: usize, roi: Roi, x: usize, y: usize) -> f32 {
-    let xm = if x > roi.x0 { x - 1 } else { x };
-    let xp = if x + 1 < roi.x1 { x + 1 } else { x };
-    let ym = if y > roi.y0 { y - 1 } else { y };
-    let yp = if y + 1 < roi.y1 { y + 1 } else { y };
-    let g = |xx: usize, yy: usize| f[yy * w + xx];
-    (g(xm, y) + g(xp, y) + g(x, ym) + g(x, yp)) * (1.0 / 6.0)
-        + (g(xm, ym) + g(xp, ym) + g(xm, yp) + g(xp, yp)) * (1.0 / 12.0)
-}
-
-/// Horn–Schunck flow from `i0` to `i1` (intensities, `width × height`) inside `roi`,
-/// starting from the flow in `flow` (warm start); pixels outside `roi` are untouched.
-pub fn horn_schunck(config: &FlowConfig, i0: &[f32], i1: &[f32], roi: Roi, flow: &mut Flow) {
-    let (w, h) = (flow.width, flow.height);
-    if roi.is_empty() {
-        return;
-    }
+/// Fills the per-pixel terms of the linearised brightness constancy around the flow
+/// already in `flow` (the data term `ex·(u − u₀) + ey·(v − v₀) + et`).
+fn prepare(
+    config: &FlowConfig,
+    i0: &[f32],
+    i1: &[f32],
+    roi: Roi,
+    linearise: bool,
+    flow: &mut Flow,
+) {
+    let w = flow.width;
     let a2 = config.alpha * config.alpha;
     for y in roi.y0..roi.y1 {
         for x in roi.x0..roi.x1 {
             let i = y * w + x;
-            let (ex, ey, et) = derivatives(i0, i1, w, h, x, y);
+            let (ex, ey, et) = derivatives(i0, i1, w, roi, x, y);
             flow.ex[i] = ex;
             flow.ey[i] = ey;
-            flow.et[i] = et;
+            flow.et[i] = if linearise {
+                et - ex * flow.u[i] - ey * flow.v[i]
+            } else {
+                et
+            };
             flow.inv[i] = 1.0 / (a2 + ex * ex + ey * ey);
         }
     }
-    for _ in 0..config.iterations {
+}
+
+/// One Jacobi update of pixel `i` from the neighbourhood averages.
+#[inline(always)]
+fn update(flow_ex: f32, flow_ey: f32, et: f32, inv: f32, ub: f32, vb: f32) -> (f32, f32) {
+    let k = (flow_ex * ub + flow_ey * vb + et) * inv;
+    (ub - flow_ex * k, vb - flow_ey * k)
+}
+
+/// Jacobi iterations of Horn and Schunck's update over `roi`: the neighbourhood
+/// average (1/6 for the four edge neighbours, 1/12 for the corners, clamped at the
+/// region's border) minus the data term's correction. Interior pixels run on plain
+/// row slices (vectorisable); the region's border takes the clamped path.
+fn iterate(iterations: usize, roi: Roi, flow: &mut Flow) {
+    let w = flow.width;
+    let Flow {
+        u,
+        v,
+        ex,
+        ey,
+        et,
+        inv,
+        u2,
+        v2,
+        ..
+    } = flow;
+    for _ in 0..iterations {
         for y in roi.y0..roi.y1 {
-            for x in roi.x0..roi.x1 {
-                let i = y * w + x;
-                let ub = average(&flow.u, w, roi, x, y);
-                let vb = average(&flow.v, w, roi, x, y);
-                let (ex, ey) = (flow.ex[i], flow.ey[i]);
-                let k = (ex * ub + ey * vb + flow.et[i]) * flow.inv[i];
-                flow.u2[i] = ub - ex * k;
-                flow.v2[i] = vb - ey * k;
+            let ym = if y > roi.y0 { y - 1 } else { y };
+            let yp = if y + 1 < roi.y1 { y + 1 } else { y };
+            let border = |x: usize, f: &[f32]| {
+                let xm = if x > roi.x0 { x - 1 } else { x };
+                let xp = if x + 1 < roi.x1 { x + 1 } else { x };
+                let g = |xx: usize, yy: usize| f[yy * w + xx];
+                (g(xm, y) + g(xp, y) + g(x, ym) + g(x, yp)) * (1.0 / 6.0)
+                    + (g(xm, ym) + g(xp, ym) + g(xm, yp) + g(xp, yp)) * (1.0 / 12.0)
+            };
+            let row = y * w;
+            let edge_cols = if roi.x1 - roi.x0 >= 2 {
+                [roi.x0, roi.x1 - 1]
+            } else {
+                [roi.x0, roi.x0]
+            };
+            for x in edge_cols {
+                let i = row + x;
+                let (a, b) = update(ex[i], ey[i], et[i], inv[i], border(x, u), border(x, v));
+                u2[i] = a;
+                v2[i] = b;
+            }
+            if roi.x1 - roi.x0 < 3 {
+                continue;
+            }
+            // Interior columns x0+1 .. x1-1.
+            let (a, b) = (roi.x0 + 1, roi.x1 - 1);
+            let n = b - a;
+            let (um, uc, up) = (
+                &u[ym * w + a - 1..],
+                &u[row + a - 1..],
+                &u[yp * w + a - 1..],
+            );
+            let (vm, vc, vp) = (
+                &v[ym * w + a - 1..],
+                &v[row + a - 1..],
+                &v[yp * w + a - 1..],
+            );
+            let (um, uc, up) = (&um[..n + 2], &uc[..n + 2], &up[..n + 2]);
+            let (vm, vc, vp) = (&vm[..n + 2], &vc[..n + 2], &vp[..n + 2]);
+            let exr = &ex[row + a..row + b];
+            let eyr = &ey[row + a..row + b];
+            let etr = &et[row + a..row + b];
+            let invr = &inv[row + a..row + b];
+            let (u2r, v2r) = (&mut u2[row + a..row + b], &mut v2[row + a..row + b]);
+            for k in 0..n {
+                let ub = (uc[k] + uc[k + 2] + um[k + 1] + up[k + 1]) * (1.0 / 6.0)
+                    + (um[k] + um[k + 2] + up[k] + up[k + 2]) * (1.0 / 12.0);
+                let vb = (vc[k] + vc[k + 2] + vm[k + 1] + vp[k + 1]) * (1.0 / 6.0)
+                    + (vm[k] + vm[k + 2] + vp[k] + vp[k + 2]) * (1.0 / 12.0);
+                let (x, y) = update(exr[k], eyr[k], etr[k], invr[k], ub, vb);
+                u2r[k] = x;
+                v2r[k] = y;
             }
         }
         for y in roi.y0..roi.y1 {
             let r = y * w + roi.x0..y * w + roi.x1;
-            flow.u[r.clone()].copy_from_slice(&flow.u2[r.clone()]);
-            flow.v[r.clone()].copy_from_slice(&flow.v2[r]);
+            u[r.clone()].copy_from_slice(&u2[r.clone()]);
+            v[r.clone()].copy_from_slice(&v2[r]);
         }
     }
+}
+
+/// Horn–Schunck flow from `i0` to `i1` (intensities, `width × height`) inside `roi`,
+/// one resolution, starting from the flow in `flow` (warm start); pixels outside
+/// `roi` are untouched. This is the textbook method (derivatives of the two images
+/// as given); [`FlowPyramid`] adds warping and levels.
+pub fn horn_schunck(config: &FlowConfig, i0: &[f32], i1: &[f32], roi: Roi, flow: &mut Flow) {
+    if roi.is_empty() {
+        return;
+    }
+    prepare(config, i0, i1, roi, false, flow);
+    iterate(config.iterations, roi, flow);
+}
+
+/// One pyramid level: images, the image of frame 1 warped by the current flow, and
+/// the flow buffers.
+#[derive(Debug, Clone)]
+struct Level {
+    i0: Vec<f32>,
+    i1: Vec<f32>,
+    warped: Vec<f32>,
+    flow: Flow,
+}
+
+/// Coarse-to-fine Horn–Schunck with warping: at each level, from the coarsest, frame
+/// 1 is warped toward frame 0 by the flow so far and the linearised problem solved
+/// for the whole flow; the result is doubled and carried to the next finer level.
+/// Every buffer is sized at construction.
+#[derive(Debug, Clone)]
+pub struct FlowPyramid {
+    width: usize,
+    height: usize,
+    levels: Vec<Level>,
+    /// The region of the last flow (full resolution), for the warm start.
+    last_roi: Roi,
+    fresh: bool,
+}
+
+impl FlowPyramid {
+    /// Buffers for `width × height` images and up to `max_levels` levels.
+    pub fn new(width: usize, height: usize, max_levels: usize) -> Self {
+        let mut levels = Vec::new();
+        let (mut w, mut h) = (width, height);
+        for _ in 0..max_levels.max(1) {
+            let n = w * h;
+            levels.push(Level {
+                i0: vec![0.0; n],
+                i1: vec![0.0; n],
+                warped: vec![0.0; n],
+                flow: Flow::new(w, h),
+            });
+            if w < 16 || h < 16 {
+                break;
+            }
+            w = w.div_ceil(2);
+            h = h.div_ceil(2);
+        }
+        FlowPyramid {
+            width,
+            height,
+            levels,
+            last_roi: Roi::default(),
+            fresh: false,
+        }
+    }
+
+    /// The full-resolution flow of the last [`FlowPyramid::compute`].
+    pub fn field(&self) -> &Flow {
+        &self.levels[0].flow
+    }
+
+    /// The two full-resolution images of the last [`FlowPyramid::compute`], low-pass
+    /// filtered (valid inside its region).
+    pub fn images(&self) -> (&[f32], &[f32]) {
+        (&self.levels[0].i0, &self.levels[0].i1)
+    }
+
+    /// The region of the last [`FlowPyramid::compute`].
+    pub fn region(&self) -> Roi {
+        self.last_roi
+    }
+
+    /// Marks the last flow as stale (a frame went by without flow), so the next
+    /// computation starts from zero.
+    pub fn mark_stale(&mut self) {
+        self.fresh = false;
+    }
+
+    /// Flow from `i0` to `i1` (full resolution, intensities in 0..1) inside `roi`;
+    /// outside `roi` the field is zero.
+    pub fn compute(&mut self, config: &FlowConfig, i0: &[f32], i1: &[f32], roi: Roi) {
+        let (w, h) = (self.width, self.height);
+        let roi = Roi {
+            x0: roi.x0.min(w),
+            y0: roi.y0.min(h),
+            x1: roi.x1.min(w),
+            y1: roi.y1.min(h),
+        };
+        let warm = config.warm_start && self.fresh;
+        // Level 0: the inputs, low-pass filtered (3×3 binomial) against noise.
+        {
+            let l0 = &mut self.levels[0];
+            smooth3(i0, w, roi, &mut l0.warped, &mut l0.i0);
+            smooth3(i1, w, roi, &mut l0.warped, &mut l0.i1);
+            let f = &mut l0.flow;
+            let last = self.last_roi;
+            if warm {
+                // Keep last flow where it was computed, zero elsewhere.
+                for y in roi.y0..roi.y1 {
+                    for x in roi.x0..roi.x1 {
+                        let inside = x >= last.x0 && x < last.x1 && y >= last.y0 && y < last.y1;
+                        if !inside {
+                            f.u[y * w + x] = 0.0;
+                            f.v[y * w + x] = 0.0;
+                        }
+                    }
+                }
+            }
+            clear_outside(f, last, roi);
+        }
+        // Pyramid of images (and of the warm-start flow).
+        let mut n_levels = 1;
+        let mut rois = [Roi::default(); 8];
+        rois[0] = roi;
+        let max_levels = config.levels.clamp(1, self.levels.len().min(8));
+        while n_levels < max_levels {
+            let r = rois[n_levels - 1];
+            let half = Roi {
+                x0: r.x0 / 2,
+                y0: r.y0 / 2,
+                x1: r.x1.div_ceil(2),
+                y1: r.y1.div_ceil(2),
+            };
+            if half.x1 - half.x0 < 8 || half.y1 - half.y0 < 8 {
+                break;
+            }
+            let (lo, hi) = self.levels.split_at_mut(n_levels);
+            let (src, dst) = (&lo[n_levels - 1], &mut hi[0]);
+            let (sw, sh) = (src.flow.width, src.flow.height);
+            let dw = dst.flow.width;
+            downsample(&src.i0, sw, sh, r, half, dw, &mut dst.i0, 1.0);
+            downsample(&src.i1, sw, sh, r, half, dw, &mut dst.i1, 1.0);
+            if warm {
+                downsample(&src.flow.u, sw, sh, r, half, dw, &mut dst.flow.u, 0.5);
+                downsample(&src.flow.v, sw, sh, r, half, dw, &mut dst.flow.v, 0.5);
+            }
+            rois[n_levels] = half;
+            n_levels += 1;
+        }
+        if !warm {
+            let r = rois[n_levels - 1];
+            let f = &mut self.levels[n_levels - 1].flow;
+            for y in r.y0..r.y1 {
+                f.u[y * f.width + r.x0..y * f.width + r.x1].fill(0.0);
+                f.v[y * f.width + r.x0..y * f.width + r.x1].fill(0.0);
+            }
+        }
+        for l in (0..n_levels).rev() {
+            let r = rois[l];
+            if l + 1 < n_levels {
+                let (lo, hi) = self.levels.split_at_mut(l + 1);
+                upsample(&hi[0].flow, rois[l + 1], r, &mut lo[l].flow);
+            }
+            let lv = &mut self.levels[l];
+            warp(&lv.i1, &lv.flow, r, &mut lv.warped);
+            prepare(config, &lv.i0, &lv.warped, r, true, &mut lv.flow);
+            iterate(config.iterations, r, &mut lv.flow);
+        }
+        if config.smooth {
+            let f = &mut self.levels[0].flow;
+            let Flow { u, v, u2, .. } = f;
+            smooth5(u, w, roi, u2);
+            smooth5(v, w, roi, u2);
+        }
+        self.last_roi = roi;
+        self.fresh = true;
+    }
+}
+
+/// Zeroes the flow inside `old` but outside `new` (so that the field is zero outside
+/// the latest region).
+fn clear_outside(f: &mut Flow, old: Roi, new: Roi) {
+    let w = f.width;
+    for y in old.y0..old.y1 {
+        for x in old.x0..old.x1 {
+            if !(x >= new.x0 && x < new.x1 && y >= new.y0 && y < new.y1) {
+                f.u[y * w + x] = 0.0;
+                f.v[y * w + x] = 0.0;
+            }
+        }
+    }
+}
+
+/// 2×2 mean of `src` (inside `r`) into `dst` (inside `half`), times `scale`.
+#[allow(clippy::too_many_arguments)]
+fn downsample(
+    src: &[f32],
+    sw: usize,
+    _sh: usize,
+    r: Roi,
+    half: Roi,
+    dw: usize,
+    dst: &mut [f32],
+    scale: f32,
+) {
+    for y in half.y0..half.y1 {
+        let (ya, yb) = ((2 * y).max(r.y0), (2 * y + 1).min(r.y1 - 1));
+        for x in half.x0..half.x1 {
+            let (xa, xb) = ((2 * x).max(r.x0), (2 * x + 1).min(r.x1 - 1));
+            let s = src[ya * sw + xa] + src[ya * sw + xb] + src[yb * sw + xa] + src[yb * sw + xb];
+            dst[y * dw + x] = 0.25 * s * scale;
+        }
+    }
+}
+
+/// The coarse flow, doubled, onto the finer level (nearest coarse pixel).
+fn upsample(coarse: &Flow, rc: Roi, r: Roi, fine: &mut Flow) {
+    let (cw, fw) = (coarse.width, fine.width);
+    for y in r.y0..r.y1 {
+        let cy = (y / 2).clamp(rc.y0, rc.y1 - 1);
+        for x in r.x0..r.x1 {
+            let cx = (x / 2).clamp(rc.x0, rc.x1 - 1);
+            fine.u[y * fw + x] = 2.0 * coarse.u[cy * cw + cx];
+            fine.v[y * fw + x] = 2.0 * coarse.v[cy * cw + cx];
+        }
+    }
+}
+
+/// `out(x) = i1(x + flow(x))`, bilinear, sampling clamped to `r`.
+fn warp(i1: &[f32], flow: &Flow, r: Roi, out: &mut [f32]) {
+    let w = flow.width;
+    let (xmax, ymax) = ((r.x1 - 1) as f32, (r.y1 - 1) as f32);
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let i = y * w + x;
+            let sx = (x as f32 + flow.u[i]).clamp(r.x0 as f32, xmax);
+            let sy = (y as f32 + flow.v[i]).clamp(r.y0 as f32, ymax);
+            let (fx, fy) = (sx.floor(), sy.floor());
+            let (ax, ay) = (sx - fx, sy - fy);
+            let (x0, y0) = (fx as usize, fy as usize);
+            let (x1, y1) = ((x0 + 1).min(r.x1 - 1), (y0 + 1).min(r.y1 - 1));
+            let top = i1[y0 * w + x0] * (1.0 - ax) + i1[y0 * w + x1] * ax;
+            let bot = i1[y1 * w + x0] * (1.0 - ax) + i1[y1 * w + x1] * ax;
+            out[i] = top * (1.0 - ay) + bot * ay;
+        }
+    }
+}
+
+/// 3×3 binomial filter of `src` inside `r` into `dst` (`tmp` holds the row pass).
+fn smooth3(src: &[f32], w: usize, r: Roi, tmp: &mut [f32], dst: &mut [f32]) {
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let xm = if x > r.x0 { x - 1 } else { x };
+            let xp = if x + 1 < r.x1 { x + 1 } else { x };
+            tmp[y * w + x] = 0.25 * src[y * w + xm] + 0.5 * src[y * w + x] + 0.25 * src[y * w + xp];
+        }
+    }
+    for y in r.y0..r.y1 {
+        let ym = if y > r.y0 { y - 1 } else { y };
+        let yp = if y + 1 < r.y1 { y + 1 } else { y };
+        for x in r.x0..r.x1 {
+            dst[y * w + x] = 0.25 * tmp[ym * w + x] + 0.5 * tmp[y * w + x] + 0.25 * tmp[yp * w + x];
+        }
+    }
+}
+
+/// 5×5 binomial low-pass of `f` inside `r`, in place (`tmp` holds the row pass).
+fn smooth5(f: &mut [f32], w: usize, r: Roi, tmp: &mut [f32]) {
+    const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let mut s = 0.0;
+            for (k, &c) in K.iter().enumerate() {
+                let xx = (x as isize + k as isize - 2).clamp(r.x0 as isize, r.x1 as isize - 1);
+                s += c * f[y * w + xx as usize];
+            }
+            tmp[y * w + x] = s;
+        }
+    }
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let mut s = 0.0;
+            for (k, &c) in K.iter().enumerate() {
+                let yy = (y as isize + k as isize - 2).clamp(r.y0 as isize, r.y1 as isize - 1);
+                s += c * tmp[yy as usize * w + x];
+            }
+            f[y * w + x] = s;
+        }
+    }
+}
+
+/// An affine motion `x' = x + t + M (x − c)` of an image region about its centre
+/// `c`: `[tx, m00, m01, ty, m10, m11]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Affine {
+    /// The parameters.
+    pub p: [f32; 6],
+    /// The centre the linear part acts about.
+    pub c: [f32; 2],
+}
+
+impl Affine {
+    /// The displacement of pixel `(x, y)`.
+    #[inline]
+    pub fn displacement(&self, x: f32, y: f32) -> (f32, f32) {
+        let (dx, dy) = (x - self.c[0], y - self.c[1]);
+        let p = &self.p;
+        (p[0] + p[1] * dx + p[2] * dy, p[3] + p[4] * dx + p[5] * dy)
+    }
+}
+
+/// Direct affine registration (Lucas–Kanade, Gauss–Newton with Huber weights) of
+/// the pixels `inside(i)` of `roi` from `i0` to `i1`, starting from the translation
+/// `init`: the motion of one rigid-looking part (a forearm and hand) from its own
+/// pixels alone, where a dense flow's smoothness would blend it with the still body
+/// behind. Returns `None` without enough pixels or texture, or when the fit does
+/// not lower the residual.
+pub fn affine_register(
+    i0: &[f32],
+    i1: &[f32],
+    width: usize,
+    roi: Roi,
+    inside: impl Fn(usize) -> bool,
+    init: (f32, f32),
+    iterations: usize,
+) -> Option<Affine> {
+    let w = width;
+    if roi.x1 < roi.x0 + 3 || roi.y1 < roi.y0 + 3 {
+        return None;
+    }
+    // Centre and count.
+    let (mut cx, mut cy, mut n) = (0.0f64, 0.0f64, 0usize);
+    for y in roi.y0 + 1..roi.y1 - 1 {
+        for x in roi.x0 + 1..roi.x1 - 1 {
+            if inside(y * w + x) {
+                cx += x as f64;
+                cy += y as f64;
+                n += 1;
+            }
+        }
+    }
+    if n < 30 {
+        return None;
+    }
+    let c = [(cx / n as f64) as f32, (cy / n as f64) as f32];
+    let mut a = Affine {
+        p: [init.0, 0.0, 0.0, init.1, 0.0, 0.0],
+        c,
+    };
+    let (xmax, ymax) = ((roi.x1 - 2) as f32, (roi.y1 - 2) as f32);
+    let (xmin, ymin) = ((roi.x0 + 1) as f32, (roi.y0 + 1) as f32);
+    let sample = |img: &[f32], sx: f32, sy: f32| -> f32 {
+        let (fx, fy) = (sx.floor(), sy.floor());
+        let (ax, ay) = (sx - fx, sy - fy);
+        let (x0, y0) = (fx as usize, fy as usize);
+        let t = img[y0 * w + x0] * (1.0 - ax) + img[y0 * w + x0 + 1] * ax;
+        let b = img[(y0 + 1) * w + x0] * (1.0 - ax) + img[(y0 + 1) * w + x0 + 1] * ax;
+        t * (1.0 - ay) + b * ay
+    };
+    let huber = 0.03f32;
+    let cost_of = |a: &Affine| -> (f64, usize) {
+        let mut cost = 0.0f64;
+        let mut m = 0;
+        for y in roi.y0 + 1..roi.y1 - 1 {
+            for x in roi.x0 + 1..roi.x1 - 1 {
+                let i = y * w + x;
+                if !inside(i) {
+                    continue;
+                }
+                let (dx, dy) = a.displacement(x as f32, y as f32);
+                let (sx, sy) = (x as f32 + dx, y as f32 + dy);
+                if !(sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax) {
+                    continue;
+                }
+                let r = (sample(i1, sx, sy) - i0[i]).abs();
+                cost += if r <= huber {
+                    0.5 * (r * r) as f64
+                } else {
+                    (huber * (r - 0.5 * huber)) as f64
+                };
+                m += 1;
+            }
+        }
+        (cost / m.max(1) as f64, m)
+    };
+    let (start_cost, _) = cost_of(&a);
+    let mut cost = start_cost;
+    for _ in 0..iterations {
+        let mut hm = [[0.0f64; 6]; 6];
+        let mut g = [0.0f64; 6];
+        let mut m = 0;
+        for y in roi.y0 + 1..roi.y1 - 1 {
+            for x in roi.x0 + 1..roi.x1 - 1 {
+                let i = y * w + x;
+                if !inside(i) {
+                    continue;
+                }
+                let (dx, dy) = a.displacement(x as f32, y as f32);
+                let (sx, sy) = (x as f32 + dx, y as f32 + dy);
+                if !(sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax) {
+                    continue;
+                }
+                let r = sample(i1, sx, sy) - i0[i];
+                let gx = 0.5 * (sample(i1, sx + 1.0, sy) - sample(i1, sx - 1.0, sy));
+                let gy = 0.5 * (sample(i1, sx, sy + 1.0) - sample(i1, sx, sy - 1.0));
+                let (ux, uy) = (x as f32 - c[0], y as f32 - c[1]);
+                let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
+                let wgt = if r.abs() <= huber {
+                    1.0
+                } else {
+                    (huber / r.abs()) as f64
+                };
+                for p in 0..6 {
+                    g[p] += wgt * j[p] * r as f64;
+                    for q in p..6 {
+                        hm[p][q] += wgt * j[p] * j[q];
+                    }
+                }
+                m += 1;
+            }
+        }
+        if m < 30 {
+            return None;
+        }
+        for p in 0..6 {
+            for q in 0..p {
+                hm[p][q] = hm[q][p];
+            }
+        }
+        // Levenberg damping relative to the diagonal.
+        let mut step = [0.0f64; 6];
+        let mut improved = false;
+        for lambda in [1e-3, 1e-1, 1.0] {
+            let mut h = hm;
+            for p in 0..6 {
+                h[p][p] += lambda * hm[p][p] + 1e-9;
+            }
+            let Some(s) = solve6(h, g) else { continue };
+            let mut trial = a;
+            for p in 0..6 {
+                trial.p[p] -= s[p] as f32;
+            }
+            let (tc, tm) = cost_of(&trial);
+            if tm >= 30 && tc < cost {
+                a = trial;
+                cost = tc;
+                step = s;
+                improved = true;
+                break;
+            }
+        }
+        if !improved || step.iter().map(|v| v.abs()).fold(0.0, f64::max) < 1e-3 {
+            break;
+        }
+    }
+    if !(cost < start_cost) || a.p.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    Some(a)
+}
+
+/// Solves the symmetric positive definite 6×6 system `h x = g` (Cholesky).
+fn solve6(mut h: [[f64; 6]; 6], g: [f64; 6]) -> Option<[f64; 6]> {
+    for j in 0..6 {
+        let mut d = h[j][j];
+        for k in 0..j {
+            d -= h[j][k] * h[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let d = d.sqrt();
+        h[j][j] = d;
+        for i in j + 1..6 {
+            let mut s = h[i][j];
+            for k in 0..j {
+                s -= h[i][k] * h[j][k];
+            }
+            h[i][j] = s / d;
+        }
+    }
+    let mut y = [0.0; 6];
+    for i in 0..6 {
+        let mut s = g[i];
+        for k in 0..i {
+            s -= h[i][k] * y[k];
+        }
+        y[i] = s / h[i][i];
+    }
+    let mut x = [0.0; 6];
+    for i in (0..6).rev() {
+        let mut s = y[i];
+        for k in i + 1..6 {
+            s -= h[k][i] * x[k];
+        }
+        x[i] = s / h[i][i];
+    }
+    Some(x)
 }
 
 /// Plain reference implementations, for tests and benchmarks.
@@ -229,7 +807,7 @@ mod tests {
             let i1: Vec<f32> = (0..w * h).map(|_| rnd()).collect();
             let u0: Vec<f32> = (0..w * h).map(|_| rnd() - 0.5).collect();
             let v0: Vec<f32> = (0..w * h).map(|_| rnd() - 0.5).collect();
-            let cfg = FlowConfig { alpha: 0.1, iterations: iters };
+            let cfg = FlowConfig { alpha: 0.1, iterations: iters, ..FlowConfig::default() };
             let mut f = Flow::new(w, h);
             f.u.copy_from_slice(&u0);
             f.v.copy_from_slice(&v0);
@@ -253,6 +831,7 @@ mod tests {
             &FlowConfig {
                 alpha: 0.1,
                 iterations: 200,
+                ..FlowConfig::default()
             },
             &i0,
             &i1,
@@ -279,5 +858,166 @@ mod tests {
             epe < 0.15,
             "mean end-point error {epe} px for a ({dx}, {dy}) px motion"
         );
+    }
+
+    fn mean_epe(f: &Flow, dx: f32, dy: f32, r: Roi) -> f32 {
+        let mut epe = 0.0;
+        let mut n = 0;
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                let i = y * f.width + x;
+                epe += ((f.u[i] - dx).powi(2) + (f.v[i] - dy).powi(2)).sqrt();
+                n += 1;
+            }
+        }
+        epe / n as f32
+    }
+
+    #[test]
+    fn pyramid_recovers_large_translations() {
+        let (w, h) = (160, 120);
+        let full = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let inner = Roi {
+            x0: 24,
+            y0: 24,
+            x1: w - 24,
+            y1: h - 24,
+        };
+        let mut p = FlowPyramid::new(w, h, 4);
+        for &(dx, dy) in &[(0.0f32, 0.0f32), (0.6, -0.4), (3.5, 1.5), (-7.0, 4.0)] {
+            let i0 = texture(w, h, 0.0, 0.0);
+            let i1 = texture(w, h, dx, dy);
+            p.mark_stale();
+            p.compute(
+                &FlowConfig {
+                    levels: 4,
+                    ..FlowConfig::default()
+                },
+                &i0,
+                &i1,
+                full,
+            );
+            let epe = mean_epe(p.field(), dx, dy, inner);
+            println!("({dx}, {dy}) px: mean end-point error {epe:.3} px");
+            assert!(
+                epe < 0.1 * (1.0 + (dx * dx + dy * dy).sqrt()),
+                "({dx}, {dy}): EPE {epe}"
+            );
+        }
+        // One level cannot follow 7 pixels: the pyramid is what makes it work.
+        let i0 = texture(w, h, 0.0, 0.0);
+        let i1 = texture(w, h, -7.0, 4.0);
+        p.mark_stale();
+        p.compute(
+            &FlowConfig {
+                levels: 1,
+                ..FlowConfig::default()
+            },
+            &i0,
+            &i1,
+            full,
+        );
+        assert!(mean_epe(p.field(), -7.0, 4.0, inner) > 2.0);
+    }
+
+    #[test]
+    fn pyramid_stays_inside_its_region_and_is_deterministic() {
+        let (w, h) = (120, 100);
+        let roi = Roi {
+            x0: 30,
+            y0: 20,
+            x1: 90,
+            y1: 80,
+        };
+        let i0 = texture(w, h, 0.0, 0.0);
+        let i1 = texture(w, h, 2.0, -1.0);
+        let mut p = FlowPyramid::new(w, h, 3);
+        p.compute(
+            &FlowConfig::default(),
+            &i0,
+            &i1,
+            Roi {
+                x0: 0,
+                y0: 0,
+                x1: w,
+                y1: h,
+            },
+        );
+        p.compute(&FlowConfig::default(), &i0, &i1, roi);
+        let f = p.field();
+        for y in 0..h {
+            for x in 0..w {
+                let inside = x >= roi.x0 && x < roi.x1 && y >= roi.y0 && y < roi.y1;
+                if !inside {
+                    assert_eq!((f.u[y * w + x], f.v[y * w + x]), (0.0, 0.0), "({x}, {y})");
+                }
+            }
+        }
+        let (u, v) = (f.u.clone(), f.v.clone());
+        let mut q = FlowPyramid::new(w, h, 3);
+        q.compute(
+            &FlowConfig::default(),
+            &i0,
+            &i1,
+            Roi {
+                x0: 0,
+                y0: 0,
+                x1: w,
+                y1: h,
+            },
+        );
+        q.compute(&FlowConfig::default(), &i0, &i1, roi);
+        assert_eq!(u, q.field().u);
+        assert_eq!(v, q.field().v);
+        let inner = Roi {
+            x0: 40,
+            y0: 30,
+            x1: 80,
+            y1: 70,
+        };
+        assert!(mean_epe(f, 2.0, -1.0, inner) < 0.3);
+    }
+
+    #[test]
+    fn affine_registration_recovers_a_region_moving_over_a_still_background() {
+        let (w, h) = (120, 100);
+        // A textured disc moving by (4.3, -2.6) px over a still, differently textured
+        // background.
+        let (cx, cy, r) = (60.0f32, 50.0f32, 18.0f32);
+        let (dx, dy) = (4.3f32, -2.6f32);
+        let bg = texture(w, h, 0.0, 0.0);
+        let fgt = |x: f32, y: f32| 0.5 + 0.3 * (x * 0.5).sin() * (y * 0.4).cos();
+        let mut i0 = bg.clone();
+        let mut i1 = bg.clone();
+        for y in 0..h {
+            for x in 0..w {
+                let (xf, yf) = (x as f32, y as f32);
+                if (xf - cx).powi(2) + (yf - cy).powi(2) < r * r {
+                    i0[y * w + x] = fgt(xf, yf);
+                }
+                if (xf - dx - cx).powi(2) + (yf - dy - cy).powi(2) < r * r {
+                    i1[y * w + x] = fgt(xf - dx, yf - dy);
+                }
+            }
+        }
+        let inside = |i: usize| {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            (x - cx).powi(2) + (y - cy).powi(2) < (r - 2.0).powi(2)
+        };
+        let roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let a = affine_register(&i0, &i1, w, roi, inside, (2.0, -1.0), 30).expect("fit");
+        let (ex, ey) = a.displacement(cx, cy);
+        println!("affine {:?}", a.p);
+        assert!((ex - dx).abs() < 0.1 && (ey - dy).abs() < 0.1, "{ex} {ey}");
     }
 }

@@ -7,7 +7,7 @@
 //! (one slot per pixel, intrusive doubly linked bucket lists), so it supports
 //! decrease-key, holds every node at most once and never allocates after construction.
 
-use crate::graph::{Graph, NO_EDGE};
+use crate::graph::{Graph, NO_BRIDGE, NO_EDGE};
 
 const NONE: u32 = u32::MAX;
 const NOT_IN_HEAP: u8 = u8::MAX;
@@ -241,6 +241,18 @@ pub fn geodesic_grid(graph: &Graph, source: usize, heap: &mut RadixHeap, map: &m
                 heap.push_or_decrease(v as u32, nd.to_bits());
             }
         }
+        let mut b = graph.bridge_head[ui];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            let v = br.to as usize;
+            let nd = du + br.weight;
+            if nd < map.dist[v] {
+                map.dist[v] = nd;
+                map.parent[v] = u;
+                heap.push_or_decrease(v as u32, nd.to_bits());
+            }
+            b = br.next;
+        }
     }
 }
 
@@ -281,6 +293,13 @@ impl Csr {
                         csr.targets.push(graph.neighbour(i, k) as u32);
                         csr.weights.push(wk);
                     }
+                }
+                let mut b = graph.bridge_head[i];
+                while b != crate::graph::NO_BRIDGE {
+                    let br = graph.bridges[b as usize];
+                    csr.targets.push(br.to);
+                    csr.weights.push(br.weight);
+                    b = br.next;
                 }
             }
             csr.offsets.push(csr.targets.len());

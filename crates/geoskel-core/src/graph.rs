@@ -67,8 +67,28 @@ pub struct Graph {
     pub weights: Vec<[f32; 8]>,
     /// Region whose weights are valid (the foreground's region of interest).
     pub roi: Roi,
-    /// Number of directed edges (twice the undirected ones).
+    /// Number of directed edges (twice the undirected ones), bridges not counted.
     pub edges: usize,
+    /// First bridge of each pixel (an index into `bridges`), [`NO_BRIDGE`] if none.
+    pub bridge_head: Vec<u32>,
+    /// Extra edges beyond the eight neighbours (see [`Graph::add_bridge`]), as
+    /// singly linked lists per pixel; capacity fixed at construction.
+    pub bridges: Vec<Bridge>,
+    bridged: Vec<u32>,
+}
+
+/// No bridge.
+pub const NO_BRIDGE: u32 = u32::MAX;
+
+/// An extra directed edge: where to, its weight, and the pixel's next bridge.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bridge {
+    /// Target pixel.
+    pub to: u32,
+    /// Weight, metres.
+    pub weight: f32,
+    /// The next bridge of the same pixel, or [`NO_BRIDGE`].
+    pub next: u32,
 }
 
 impl Graph {
@@ -86,7 +106,49 @@ impl Graph {
             weights: vec![[NO_EDGE; 8]; width * height],
             roi: Roi::default(),
             edges: 0,
+            bridge_head: vec![NO_BRIDGE; width * height],
+            bridges: Vec::with_capacity(Self::MAX_BRIDGES),
+            bridged: Vec::with_capacity(Self::MAX_BRIDGES),
         }
+    }
+
+    /// Most bridges a frame may hold.
+    pub const MAX_BRIDGES: usize = 1 << 15;
+
+    /// Adds an undirected bridge of `weight` between pixels `a` and `b` (edges
+    /// across a gap, as over a limb that hides the body behind it); returns false
+    /// when the bridges are full.
+    pub fn add_bridge(&mut self, a: usize, b: usize, weight: f32) -> bool {
+        if self.bridges.len() + 2 > Self::MAX_BRIDGES {
+            return false;
+        }
+        for (u, v) in [(a, b), (b, a)] {
+            let head = self.bridge_head[u];
+            if head == NO_BRIDGE {
+                self.bridged.push(u as u32);
+            }
+            self.bridge_head[u] = self.bridges.len() as u32;
+            self.bridges.push(Bridge {
+                to: v as u32,
+                weight,
+                next: head,
+            });
+        }
+        true
+    }
+
+    /// Number of undirected bridges.
+    pub fn bridge_count(&self) -> usize {
+        self.bridges.len() / 2
+    }
+
+    /// Removes every bridge.
+    pub fn clear_bridges(&mut self) {
+        for &u in &self.bridged {
+            self.bridge_head[u as usize] = NO_BRIDGE;
+        }
+        self.bridged.clear();
+        self.bridges.clear();
     }
 
     /// The `k`-th neighbour of pixel `i` (caller guarantees it is inside the image).
@@ -119,6 +181,7 @@ fn dist3(a: [f32; 3], b: [f32; 3]) -> f32 {
 /// pixels outside the foreground are never read by later stages.
 pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
     let w = fg.width;
+    graph.clear_bridges();
     graph.roi = fg.roi;
     graph.edges = 0;
     let roi = fg.roi;

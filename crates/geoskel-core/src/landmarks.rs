@@ -91,6 +91,8 @@ pub struct Extremities {
     pub items: [Extremity; MAX_EXTREMITIES],
     /// Number of candidates.
     pub len: usize,
+    /// The τ they were found at, metres.
+    pub tau: f32,
 }
 
 impl Extremities {
@@ -161,6 +163,7 @@ pub fn find_extremities(
     out: &mut Extremities,
 ) {
     out.len = 0;
+    out.tau = tau;
     let pass = scratch.next_pass();
     for &seed in map.reached() {
         let s = seed as usize;

@@ -36,6 +36,7 @@ pub mod geodesic;
 pub mod graph;
 pub mod ik;
 pub mod landmarks;
+pub mod occlusion;
 pub mod pose;
 pub mod preprocess;
 pub mod skeleton;

@@ -8,6 +8,7 @@ use crate::calibration::{
 use crate::camera::{Intrinsics, Projection};
 use crate::error::{Error, Result};
 use crate::fit::FitConfig;
+use crate::flow::FlowPyramid;
 use crate::geodesic::{geodesic_grid, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::ik::{IkConfig, IkSolver};
@@ -15,8 +16,9 @@ use crate::landmarks::{
     assign_labels, find_extremities, section_centroid, walk_to, ComponentScratch, Extremities,
     LabelTracks, LandmarkConfig,
 };
+use crate::occlusion::{gray_into, FlowSource, OcclusionConfig, SegmentMaps};
 use crate::pose::{joint, Landmark, Pose, TrackState, MAX_DOFS, PRIMARY};
-use crate::preprocess::{Foreground, Preprocess, PreprocessConfig};
+use crate::preprocess::{Foreground, Preprocess, PreprocessConfig, Roi};
 use crate::skeleton::SkeletonModel;
 
 /// τ multipliers tried when the person's τ leaves limbs joined.
@@ -41,6 +43,8 @@ pub struct TrackerConfig {
     pub fit: FitConfig,
     /// The Gauss–Newton skeleton fit.
     pub ik: IkConfig,
+    /// Self-occlusion: optical flow, segment maps, edge cutting.
+    pub occlusion: OcclusionConfig,
 }
 
 /// When the tracker declares a person present or lost.
@@ -132,6 +136,20 @@ pub struct Tracker {
     q_prev: Vec<f64>,
     kin_scratch: crate::skeleton::Kinematics,
     fit_ready: bool,
+    gray_prev: Vec<f32>,
+    gray_cur: Vec<f32>,
+    gray_roi_prev: Roi,
+    gray_roi_cur: Roi,
+    source_prev: FlowSource,
+    source_cur: FlowSource,
+    scale16: Option<f32>,
+    pyramid: FlowPyramid,
+    maps: SegmentMaps,
+    flow_us: u32,
+    flow_frames: u64,
+    prev_depth: Vec<f32>,
+    prev_depth_valid: bool,
+    prev_depth_roi: Roi,
 }
 
 impl Tracker {
@@ -229,6 +247,20 @@ impl Tracker {
             q_prev: vec![0.0; d],
             kin_scratch,
             fit_ready: false,
+            gray_prev: vec![0.0; n],
+            gray_cur: vec![0.0; n],
+            gray_roi_prev: Roi::default(),
+            gray_roi_cur: Roi::default(),
+            source_prev: FlowSource::None,
+            source_cur: FlowSource::None,
+            scale16: None,
+            pyramid: FlowPyramid::new(w, h, config.occlusion.flow.levels.clamp(1, 8)),
+            maps: SegmentMaps::new(w, h),
+            flow_us: 0,
+            flow_frames: 0,
+            prev_depth: vec![0.0; n],
+            prev_depth_valid: false,
+            prev_depth_roi: Roi::default(),
             config,
             camera,
         })
@@ -266,6 +298,26 @@ impl Tracker {
     pub fn center_pixel(&self) -> Option<u32> {
         self.center_node
     }
+    /// The limbs' body-segment maps (left hand, right hand, left foot, right foot).
+    pub fn segment_maps(&self) -> &SegmentMaps {
+        &self.maps
+    }
+    /// The last optical flow field (full resolution; zero outside its region).
+    pub fn flow(&self) -> &crate::flow::Flow {
+        self.pyramid.field()
+    }
+    /// What the optical flow runs on (from the last frame's intensity, or the depth).
+    pub fn flow_source(&self) -> FlowSource {
+        self.source_prev
+    }
+    /// Frames in which the occlusion stage ran the optical flow.
+    pub fn flow_frames(&self) -> u64 {
+        self.flow_frames
+    }
+
+    fn margin_px(&self) -> usize {
+        (self.camera.width as usize / 16).max(8)
+    }
 
     /// Forgets the person: back to calibrating.
     pub fn reset(&mut self) {
@@ -274,6 +326,9 @@ impl Tracker {
         self.measures = None;
         self.weak_since_s = 0.0;
         self.last_stamp = None;
+        self.maps.clear_all();
+        self.source_prev = FlowSource::None;
+        self.pyramid.mark_stale();
     }
 
     /// Tracks one frame: `depth` in the camera's depth units, `width × height`, row
@@ -319,6 +374,7 @@ impl Tracker {
         };
         self.frame += 1;
 
+        let flows_before = self.flow_frames;
         // 1. Preprocessing.
         self.pre.run(depth, &mut self.fg);
         let t1 = Instant::now();
@@ -326,6 +382,30 @@ impl Tracker {
         let z = self.fg.centroid[2];
         let area = self.fg.count as f32 * z * z * self.proj.inv_fx * self.proj.inv_fy;
         let person = self.fg.count > 0 && area >= self.config.state.min_person_area_m2;
+        self.flow_us = 0;
+        if person && self.config.occlusion.enabled {
+            let (w, h) = (self.fg.width, self.fg.height);
+            let m = self.margin_px();
+            let r = self.fg.roi;
+            let roi = Roi {
+                x0: r.x0.saturating_sub(m),
+                y0: r.y0.saturating_sub(m),
+                x1: (r.x1 + m).min(w),
+                y1: (r.y1 + m).min(h),
+            };
+            self.source_cur = gray_into(
+                intensity,
+                &self.fg,
+                roi,
+                &mut self.scale16,
+                self.config.occlusion.depth_weight,
+                &mut self.gray_cur,
+            );
+            self.gray_roi_cur = roi;
+        } else {
+            self.source_cur = FlowSource::None;
+            self.gray_roi_cur = Roi::default();
+        }
 
         // 2. Graph.
         build_graph(
@@ -338,7 +418,7 @@ impl Tracker {
 
         // 3. Geodesic distances from the point nearest the centroid.
         self.center_node = if person {
-            self.nearest_to_centroid()
+            self.nearest_to_centroid([false; 4])
         } else {
             None
         };
@@ -373,12 +453,25 @@ impl Tracker {
             self.fit_ready = false;
         }
         let t5 = Instant::now();
+        if self.state != TrackState::Tracking {
+            self.maps.clear_all();
+        }
+        if self.flow_frames == flows_before {
+            // The warm start only carries over between consecutive frame pairs.
+            self.pyramid.mark_stale();
+        }
+        // The frame's depth and gray image become the previous ones.
+        self.keep_depth();
+        std::mem::swap(&mut self.gray_prev, &mut self.gray_cur);
+        self.gray_roi_prev = self.gray_roi_cur;
+        self.source_prev = self.source_cur;
         out.state = self.state;
         let us = |a: Instant, b: Instant| (b - a).as_micros().min(u32::MAX as u128) as u32;
         out.timings.preprocess_us = us(t0, t1);
         out.timings.graph_us = us(t1, t2);
         out.timings.geodesic_us = us(t2, t3);
-        out.timings.landmarks_us = us(t3, t4);
+        out.timings.landmarks_us = us(t3, t4).saturating_sub(self.flow_us);
+        out.timings.flow_us = self.flow_us;
         out.timings.ik_us = us(t4, t5);
         out.timings.total_us = us(t0, Instant::now());
         Ok(())
@@ -388,7 +481,10 @@ impl Tracker {
     /// edges, never a stray pixel) nearest, in the image, to where the centroid
     /// projects. The centroid lies inside the body, behind the surface; choosing by
     /// image position keeps `c` from jumping over the surface from frame to frame.
-    fn nearest_to_centroid(&self) -> Option<u32> {
+    ///
+    /// Pixels in the segment maps of `exclude` are passed over (a lost hand in front
+    /// of the belly is no body centre).
+    fn nearest_to_centroid(&self, exclude: [bool; 4]) -> Option<u32> {
         let fg = &self.fg;
         let [cu, cv] = self.proj.pixel_from_camera(fg.centroid)?;
         let roi = fg.roi;
@@ -402,6 +498,9 @@ impl Tracker {
             for x in roi.x0..roi.x1 {
                 let i = y * fg.width + x;
                 if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
+                    continue;
+                }
+                if exclude != [false; 4] && self.maps.covers(exclude, i) {
                     continue;
                 }
                 let du = x as f32 - cu;
@@ -509,27 +608,36 @@ impl Tracker {
             self.state = TrackState::Calibrating;
             return;
         };
-        // Eq. 4's regions at the person's τ; where limbs stay joined (fewer than five
-        // regions), a slightly larger τ may still part them.
-        self.extremities_at(m.tau_m);
-        if self.ext.len < 5 {
-            let first = self.ext;
-            let mut best = self.ext;
-            for f in RETRY_TAU_FACTORS {
-                self.extremities_at(m.tau_m * f);
-                if self.ext.len > best.len {
-                    best = self.ext;
+        let mut lab = self.detect(m.tau_m, center, dt_s);
+        let mut center = center;
+        // Section 3.6: lost limbs with a map are carried by the flow and cut free.
+        let lost: [bool; 4] =
+            std::array::from_fn(|k| lab[k + 1].is_none() && self.maps.maps[k].valid);
+        if self.config.occlusion.enabled && lost.iter().any(|&l| l) {
+            if let Some((c, l)) = self.disocclude(lost, m.tau_m, dt_s) {
+                center = c;
+                lab = l;
+                out.landmarks[Landmark::Center as usize] = Some(c);
+            }
+        }
+        // The maps of the limbs found this frame, from their regions (Eq. 5).
+        for k in 0..4 {
+            match lab[k + 1] {
+                Some(d) => {
+                    let e = self.ext.items[d];
+                    self.maps
+                        .build(k, &self.graph, &self.map, e.node, self.ext.tau);
+                }
+                None => {
+                    let mm = &mut self.maps.maps[k];
+                    mm.missing_frames = mm.missing_frames.saturating_add(1);
+                    let limit = self.config.occlusion.max_missing_s as f64 * self.camera.fps;
+                    if mm.missing_frames as f64 > limit {
+                        mm.clear(self.camera.width as usize);
+                    }
                 }
             }
-            self.ext = if best.len > first.len { best } else { first };
         }
-        let lab = assign_labels(
-            &self.config.landmarks,
-            &self.ext,
-            center,
-            &self.tracks,
-            dt_s,
-        );
         let mut found = 0;
         for l in 0..5 {
             match lab[l] {
@@ -554,6 +662,169 @@ impl Tracker {
         }
         let ext = self.ext;
         self.secondary(&ext, lab, out);
+    }
+
+    /// Extremities at τ (retrying a slightly larger τ where limbs stay joined) and
+    /// their labels.
+    fn detect(&mut self, tau: f32, center: [f32; 3], dt_s: f32) -> [Option<usize>; 5] {
+        // Eq. 4's regions at the person's τ; where limbs stay joined (fewer than five
+        // regions), a slightly larger τ may still part them.
+        self.extremities_at(tau);
+        if self.ext.len < 5 {
+            let first = self.ext;
+            let mut best = self.ext;
+            for f in RETRY_TAU_FACTORS {
+                self.extremities_at(tau * f);
+                if self.ext.len > best.len {
+                    best = self.ext;
+                }
+            }
+            self.ext = if best.len > first.len { best } else { first };
+        }
+        assign_labels(
+            &self.config.landmarks,
+            &self.ext,
+            center,
+            &self.tracks,
+            dt_s,
+        )
+    }
+
+    /// The occlusion pass for the `lost` limbs: optical flow from the previous
+    /// frame, each lost limb's map carried by it (Eq. 6) and its edges to the rest
+    /// cut (Eq. 7), then geodesic distances and landmarks again. Returns the new
+    /// centre and labels, or `None` when there is no flow to be had (no previous
+    /// image of the same kind).
+    fn disocclude(
+        &mut self,
+        lost: [bool; 4],
+        tau: f32,
+        dt_s: f32,
+    ) -> Option<([f32; 3], [Option<usize>; 5])> {
+        let t0 = Instant::now();
+        if self.source_prev == FlowSource::None || self.source_prev != self.source_cur {
+            return None;
+        }
+        let region = self.maps.flow_region(lost, self.margin_px());
+        let inter = |a: Roi, b: Roi| Roi {
+            x0: a.x0.max(b.x0),
+            y0: a.y0.max(b.y0),
+            x1: a.x1.min(b.x1),
+            y1: a.y1.min(b.y1),
+        };
+        let roi = inter(inter(region, self.gray_roi_prev), self.gray_roi_cur);
+        if roi.x1 < roi.x0 + 8 || roi.y1 < roi.y0 + 8 {
+            return None;
+        }
+        self.pyramid.compute(
+            &self.config.occlusion.flow,
+            &self.gray_prev,
+            &self.gray_cur,
+            roi,
+        );
+        self.flow_frames += 1;
+        let oc = self.config.occlusion.clone();
+        for k in 0..4 {
+            if !lost[k] {
+                continue;
+            }
+            if oc.affine_refine {
+                self.propagate_affine(k);
+            } else {
+                self.maps.propagate(k, self.pyramid.field(), &self.fg);
+            }
+            if oc.grow_m > 0.0 && self.prev_depth_valid {
+                let z = self.fg.centroid[2].max(0.3);
+                let px = self.proj.inv_fx.max(self.proj.inv_fy) * z;
+                let steps = (oc.grow_m / px).ceil() as usize;
+                self.maps.grow(
+                    k,
+                    &self.graph,
+                    &self.fg,
+                    &self.prev_depth,
+                    oc.grow_min_approach_m,
+                    steps,
+                );
+            }
+            self.maps.cut(k, &mut self.graph, oc.root_band_m);
+        }
+        if oc.max_bridge_m > 0.0 {
+            let inv_f = self.proj.inv_fx.max(self.proj.inv_fy);
+            self.maps
+                .bridge(lost, &mut self.graph, &self.fg, inv_f, oc.max_bridge_m);
+        }
+        let t1 = Instant::now();
+        let c = self.nearest_to_centroid(lost)?;
+        self.center_node = Some(c);
+        geodesic_grid(&self.graph, c as usize, &mut self.heap, &mut self.map);
+        let center = self.fg.points[c as usize];
+        let t2 = Instant::now();
+        let lab = self.detect(tau, center, dt_s);
+        // Flow, maps and cuts count as the flow stage; the second Dijkstra and
+        // detection stay in their stages' time.
+        let _ = t2;
+        self.flow_us = (t1 - t0).as_micros().min(u32::MAX as u128) as u32;
+        Some((center, lab))
+    }
+
+    /// Copies the foreground depth for the next frame (only the region that can
+    /// hold any: the foreground's box now and before).
+    fn keep_depth(&mut self) {
+        let w = self.fg.width;
+        let r = self.fg.roi;
+        let old = self.prev_depth_roi;
+        for y in old.y0..old.y1 {
+            self.prev_depth[y * w + old.x0..y * w + old.x1].fill(0.0);
+        }
+        for y in r.y0..r.y1 {
+            let s = y * w + r.x0..y * w + r.x1;
+            self.prev_depth[s.clone()].copy_from_slice(&self.fg.depth_m[s]);
+        }
+        self.prev_depth_roi = r;
+        self.prev_depth_valid = !r.is_empty();
+    }
+
+    /// Moves limb `k`'s map by the affine motions of its distal and proximal halves,
+    /// each registered on its own pixels from the flow's mean over it (the flow
+    /// itself where a registration fails).
+    fn propagate_affine(&mut self, k: usize) {
+        let w = self.fg.width;
+        let split = 1 + (self.maps.max_value(k).saturating_sub(1)) / 2;
+        let flow = self.pyramid.field();
+        let (i0, i1) = self.pyramid.images();
+        let roi = self.pyramid.region();
+        let map = &self.maps.maps[k];
+        let mut fits = [None; 2];
+        for (part, fit) in fits.iter_mut().enumerate() {
+            let inside = |i: usize| {
+                let v = map.values[i];
+                v != 0 && ((v >= split) == (part == 0))
+            };
+            let (mut su, mut sv, mut n) = (0.0f64, 0.0f64, 0usize);
+            let b = map.bbox;
+            for y in b.y0..b.y1 {
+                for x in b.x0..b.x1 {
+                    let i = y * w + x;
+                    if inside(i) {
+                        su += flow.u[i] as f64;
+                        sv += flow.v[i] as f64;
+                        n += 1;
+                    }
+                }
+            }
+            if n == 0 {
+                continue;
+            }
+            let init = ((su / n as f64) as f32, (sv / n as f64) as f32);
+            *fit = crate::flow::affine_register(i0, i1, w, roi, inside, init, 15);
+        }
+        self.maps.propagate_with(k, &self.fg, |x, y, i, v| {
+            let part = if v >= split { 0 } else { 1 };
+            match &fits[part] {
+                Some(a) => a.displacement(x as f32, y as f32),
+                None => (flow.u[i], flow.v[i]),
+            }
+        });
     }
 
     /// Scales the body model to the person: every segment by `s` (from the height),

@@ -406,6 +406,37 @@ fn tex3(p: V3, seed: u32) -> f32 {
     (0.5 + 0.25 * a + 0.15 * b + 0.1 * c).clamp(0.0, 1.0)
 }
 
+impl super::body::Skeleton {
+    /// For each hand (left, right): does the hand or the forearm lie in front of the
+    /// torso, the head or a leg, as the camera sees it (the ray through its tip, its
+    /// joint or the middle of the forearm meets one of them behind it)? These are
+    /// the frames of self-occlusion.
+    pub fn hands_over_body(&self) -> [bool; 2] {
+        use crate::pose::joint;
+        let sides = [
+            (1, joint::LEFT_HAND, joint::LEFT_ELBOW),
+            (2, joint::RIGHT_HAND, joint::RIGHT_ELBOW),
+        ];
+        sides.map(|(e, hand, elbow)| {
+            let (hj, ej) = (self.joints[hand], self.joints[elbow]);
+            let fore = scale(add(hj, ej), 0.5);
+            [self.extremities[e], hj, fore].iter().any(|&x| {
+                let r = super::body::norm(x);
+                if r <= 0.0 {
+                    return false;
+                }
+                let d = scale(x, 1.0 / r);
+                self.prims.iter().any(|p| {
+                    matches!(
+                        p.part,
+                        super::body::Part::Torso | super::body::Part::Head | super::body::Part::Leg
+                    ) && ray_prim(d, &p.shape).is_some_and(|(t, _)| t > r)
+                })
+            })
+        })
+    }
+}
+
 fn ray_prim(d: V3, s: &Shape) -> Option<(f32, V3)> {
     match *s {
         Shape::Capsule { a, b, r } => ray_capsule(d, a, b, r),

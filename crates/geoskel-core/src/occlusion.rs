@@ -1,0 +1,768 @@
+//! Self-occlusion (Section 3.6 of the paper): body-segment maps of the limbs, carried
+//! forward by optical flow while a limb's landmark is lost, and the graph edges that
+//! join a lost limb to the body behind it cut along the map's boundary.
+//!
+//! A map holds, for each pixel of the limb, its geodesic distance beyond the limb's
+//! root (the points at distance τ from the centre, where the limb's region of Eq. 4
+//! begins): Eq. 5 with the geodesic ball about the landmark taken as the landmark's
+//! region, which holds the whole limb from the root out. Eq. 7 would cut every edge
+//! across the map's boundary, the root's too, and leave the limb an island the
+//! centre cannot reach; here the edges of the map's pixels within
+//! [`OcclusionConfig::root_band_m`] of the root are kept, so the limb stays joined
+//! at the shoulder or hip and nowhere else.
+
+use crate::flow::{Flow, FlowConfig};
+use crate::geodesic::GeodesicMap;
+use crate::graph::{Graph, NO_EDGE};
+use crate::preprocess::{Foreground, Roi};
+use crate::tracker::Intensity;
+
+/// Settings of the occlusion stage.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "io", serde(default))]
+pub struct OcclusionConfig {
+    /// Carry lost limbs with optical flow and cut them free (`--no-flow` turns it
+    /// off). Default true.
+    pub enabled: bool,
+    /// The optical flow.
+    pub flow: FlowConfig,
+    /// A lost limb's map is carried this long before it is dropped, seconds.
+    /// Default 3.
+    pub max_missing_s: f32,
+    /// Map pixels within this geodesic distance of the limb's root keep their edges
+    /// (the limb's joint with the body), metres. Default 0.1.
+    pub root_band_m: f32,
+    /// Refine the flow of a lost limb by direct affine registration of its map's
+    /// two halves (distal: hand and forearm; proximal) on their own pixels, started
+    /// from the Horn–Schunck flow's mean over each (which stays the fallback).
+    /// Default false (measured: shading that changes as a limb turns misleads it;
+    /// 58% of hands found in occlusion on the Kinect-class hand_front sequence
+    /// against 96% with the flow alone).
+    pub affine_refine: bool,
+    /// After the flow, a lost limb's map grows from its distal half into joined
+    /// pixels that came nearer the camera since the previous frame by at least
+    /// [`OcclusionConfig::grow_min_approach_m`] (what a hand moving over the body
+    /// covers), up to this far, metres; the body it rests on does not move and is
+    /// never taken. 0 turns it off. Default 0 (measured: on the synthetic
+    /// sequences it takes in the noise of the Kinect-class depth and lowers the
+    /// hands found in occlusion from 96% to 88% there, 76% to 71% for ToF).
+    pub grow_m: f32,
+    /// See [`OcclusionConfig::grow_m`], metres. Default 0.02.
+    pub grow_min_approach_m: f32,
+    /// Weight of the depth in the image the flow runs on: the intensity plus this
+    /// times the foreground depth in metres (background: the depth of the far
+    /// limit), so that the steps in depth between a limb and the body behind it
+    /// steer the flow where the intensity alone is flat. 0 = intensity only.
+    /// Default 0 (measured: it makes the flow worse on the synthetic sequences,
+    /// where the silhouette's steps dominate).
+    pub depth_weight: f32,
+    /// Longest bridge across a cut limb, joining the body it hides (see
+    /// [`SegmentMaps::bridge`]), metres. 0 turns bridging off. Default 0.25.
+    pub max_bridge_m: f32,
+}
+
+impl Default for OcclusionConfig {
+    fn default() -> Self {
+        OcclusionConfig {
+            enabled: true,
+            flow: FlowConfig::default(),
+            max_missing_s: 3.0,
+            root_band_m: 0.1,
+            affine_refine: false,
+            grow_m: 0.0,
+            grow_min_approach_m: 0.02,
+            depth_weight: 0.0,
+            max_bridge_m: 0.25,
+        }
+    }
+}
+
+/// What the optical flow was computed on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlowSource {
+    /// No frame yet.
+    None,
+    /// An 8-bit gray image.
+    Gray8,
+    /// A 16-bit gray image (a time-of-flight amplitude).
+    Gray16,
+    /// An RGB image converted to gray.
+    Rgb8,
+    /// The depth image itself (the recording has no intensity).
+    Depth,
+}
+
+impl FlowSource {
+    /// Its name in summaries.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FlowSource::None => "none",
+            FlowSource::Gray8 => "8-bit gray",
+            FlowSource::Gray16 => "16-bit gray (amplitude)",
+            FlowSource::Rgb8 => "RGB converted to gray",
+            FlowSource::Depth => "depth (no intensity image)",
+        }
+    }
+}
+
+/// Writes the gray image the flow runs on into `out` (0..1) inside `roi`, and says
+/// what it came from. A 16-bit image is scaled by `scale16` (set from the first
+/// frame's brightest pixel in `roi` and kept, so that brightness stays constant
+/// between frames). Without intensity the foreground depth is used (metres / 4,
+/// background 1).
+pub fn gray_into(
+    intensity: Option<Intensity<'_>>,
+    fg: &Foreground,
+    roi: Roi,
+    scale16: &mut Option<f32>,
+    depth_weight: f32,
+    out: &mut [f32],
+) -> FlowSource {
+    let w = fg.width;
+    let source = gray_only(intensity, fg, roi, scale16, out);
+    if depth_weight > 0.0 && source != FlowSource::Depth {
+        let far = 4.0;
+        for y in roi.y0..roi.y1 {
+            for x in roi.x0..roi.x1 {
+                let d = fg.depth_m[y * w + x];
+                out[y * w + x] += depth_weight * if d > 0.0 { d.min(far) } else { far };
+            }
+        }
+    }
+    source
+}
+
+fn gray_only(
+    intensity: Option<Intensity<'_>>,
+    fg: &Foreground,
+    roi: Roi,
+    scale16: &mut Option<f32>,
+    out: &mut [f32],
+) -> FlowSource {
+    let w = fg.width;
+    match intensity {
+        Some(Intensity::Gray8(v)) => {
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    out[y * w + x] = v[y * w + x] as f32 * (1.0 / 255.0);
+                }
+            }
+            FlowSource::Gray8
+        }
+        Some(Intensity::Rgb8(v)) => {
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    let i = y * w + x;
+                    let (r, g, b) = (v[3 * i] as f32, v[3 * i + 1] as f32, v[3 * i + 2] as f32);
+                    out[i] = (0.299 * r + 0.587 * g + 0.114 * b) * (1.0 / 255.0);
+                }
+            }
+            FlowSource::Rgb8
+        }
+        Some(Intensity::Gray16(v)) => {
+            let s = *scale16.get_or_insert_with(|| {
+                let mut m = 0u16;
+                for y in roi.y0..roi.y1 {
+                    for x in roi.x0..roi.x1 {
+                        m = m.max(v[y * w + x]);
+                    }
+                }
+                1.0 / (m.max(1) as f32)
+            });
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    out[y * w + x] = (v[y * w + x] as f32 * s).min(1.0);
+                }
+            }
+            FlowSource::Gray16
+        }
+        None => {
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    let d = fg.depth_m[y * w + x];
+                    out[y * w + x] = if d > 0.0 { (0.25 * d).min(1.0) } else { 1.0 };
+                }
+            }
+            FlowSource::Depth
+        }
+    }
+}
+
+/// The body-segment map of one limb.
+#[derive(Debug, Clone)]
+pub struct SegmentMap {
+    /// Per pixel: 0 outside the limb, else 1 + the geodesic distance beyond the
+    /// limb's root in millimetres.
+    pub values: Vec<u16>,
+    /// Bounding box of the nonzero values.
+    pub bbox: Roi,
+    /// The map describes the limb (built from a detection, or carried since).
+    pub valid: bool,
+    /// Frames since the limb's landmark was last detected.
+    pub missing_frames: u32,
+}
+
+impl SegmentMap {
+    fn new(n: usize) -> Self {
+        SegmentMap {
+            values: vec![0; n],
+            bbox: Roi::default(),
+            valid: false,
+            missing_frames: 0,
+        }
+    }
+
+    /// Number of pixels in the map.
+    pub fn pixels(&self, width: usize) -> usize {
+        let b = self.bbox;
+        let mut n = 0;
+        for y in b.y0..b.y1 {
+            n += self.values[y * width + b.x0..y * width + b.x1]
+                .iter()
+                .filter(|&&v| v != 0)
+                .count();
+        }
+        n
+    }
+
+    /// Empties the map.
+    pub fn clear(&mut self, width: usize) {
+        let b = self.bbox;
+        for y in b.y0..b.y1 {
+            self.values[y * width + b.x0..y * width + b.x1].fill(0);
+        }
+        self.bbox = Roi::default();
+        self.valid = false;
+    }
+}
+
+/// The maps of the four limbs (left hand, right hand, left foot, right foot: the
+/// primary landmarks 1..5) and their scratch.
+#[derive(Debug, Clone)]
+pub struct SegmentMaps {
+    /// Width of the images.
+    pub width: usize,
+    /// Height of the images.
+    pub height: usize,
+    /// One per limb.
+    pub maps: [SegmentMap; 4],
+    tmp: Vec<u16>,
+    tmp2: Vec<u16>,
+    stack: Vec<u32>,
+}
+
+fn grow(r: Roi, by: usize, w: usize, h: usize) -> Roi {
+    if r.is_empty() {
+        return r;
+    }
+    Roi {
+        x0: r.x0.saturating_sub(by),
+        y0: r.y0.saturating_sub(by),
+        x1: (r.x1 + by).min(w),
+        y1: (r.y1 + by).min(h),
+    }
+}
+
+fn union(a: Roi, b: Roi) -> Roi {
+    if a.is_empty() {
+        return b;
+    }
+    if b.is_empty() {
+        return a;
+    }
+    Roi {
+        x0: a.x0.min(b.x0),
+        y0: a.y0.min(b.y0),
+        x1: a.x1.max(b.x1),
+        y1: a.y1.max(b.y1),
+    }
+}
+
+impl SegmentMaps {
+    /// Empty maps for `width × height` frames.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        SegmentMaps {
+            width,
+            height,
+            maps: std::array::from_fn(|_| SegmentMap::new(n)),
+            tmp: vec![0; n],
+            tmp2: vec![0; n],
+            stack: Vec::with_capacity(n),
+        }
+    }
+
+    /// Drops every map.
+    pub fn clear_all(&mut self) {
+        for m in &mut self.maps {
+            m.clear(self.width);
+            m.missing_frames = 0;
+        }
+    }
+
+    /// Eq. 5: rebuilds limb `limb`'s map from its detected landmark at pixel `tip`:
+    /// the pixels joined to it in `graph` whose geodesic distance from the centre
+    /// exceeds `tau` (the landmark's region of Eq. 4), each with its distance beyond τ.
+    pub fn build(&mut self, limb: usize, graph: &Graph, geo: &GeodesicMap, tip: u32, tau: f32) {
+        let w = self.width;
+        let m = &mut self.maps[limb];
+        m.clear(w);
+        m.missing_frames = 0;
+        if !(geo.dist[tip as usize] > tau) {
+            return;
+        }
+        let value = |d: f32| 1 + ((d - tau) * 1000.0).clamp(0.0, 65534.0) as u16;
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        self.stack.clear();
+        self.stack.push(tip);
+        m.values[tip as usize] = value(geo.dist[tip as usize]);
+        while let Some(p) = self.stack.pop() {
+            let p = p as usize;
+            let (x, y) = (p % w, p / w);
+            x0 = x0.min(x);
+            y0 = y0.min(y);
+            x1 = x1.max(x + 1);
+            y1 = y1.max(y + 1);
+            let ws = &graph.weights[p];
+            for (k, &wt) in ws.iter().enumerate() {
+                if wt == NO_EDGE {
+                    continue;
+                }
+                let q = graph.neighbour(p, k);
+                let d = geo.dist[q];
+                if m.values[q] == 0 && d > tau && d.is_finite() {
+                    m.values[q] = value(d);
+                    self.stack.push(q as u32);
+                }
+            }
+        }
+        m.bbox = Roi { x0, y0, x1, y1 };
+        m.valid = true;
+    }
+
+    /// The region a flow must cover to carry the maps `limbs` (those set): their
+    /// boxes grown by `margin` pixels.
+    pub fn flow_region(&self, limbs: [bool; 4], margin: usize) -> Roi {
+        let mut r = Roi::default();
+        for (m, _) in self.maps.iter().zip(limbs).filter(|(_, on)| *on) {
+            r = union(r, m.bbox);
+        }
+        grow(r, margin, self.width, self.height)
+    }
+
+    /// Eq. 6 and the clean-up: moves limb `limb`'s map by `flow` (each pixel to its
+    /// rounded destination; where several land, the one nearest the root wins),
+    /// closes and opens it with 3×3 squares to fill the holes the splatting leaves
+    /// and drop specks, and keeps only foreground pixels. A zero flow leaves a
+    /// clean map where it is.
+    pub fn propagate(&mut self, limb: usize, flow: &Flow, fg: &Foreground) {
+        self.propagate_with(limb, fg, |_, _, i, _| (flow.u[i], flow.v[i]));
+    }
+
+    /// [`SegmentMaps::propagate`] with the displacement of each map pixel
+    /// `(x, y, index, value)` given by `disp`.
+    pub fn propagate_with(
+        &mut self,
+        limb: usize,
+        fg: &Foreground,
+        disp: impl Fn(usize, usize, usize, u16) -> (f32, f32),
+    ) {
+        let (w, h) = (self.width, self.height);
+        let m = &mut self.maps[limb];
+        let src = m.bbox;
+        if src.is_empty() {
+            m.valid = false;
+            return;
+        }
+        // Splat into tmp (all zero outside what this function touches).
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        for y in src.y0..src.y1 {
+            for x in src.x0..src.x1 {
+                let i = y * w + x;
+                let v = m.values[i];
+                if v == 0 {
+                    continue;
+                }
+                let (dx, dy) = disp(x, y, i, v);
+                let tx = (x as f32 + dx).round();
+                let ty = (y as f32 + dy).round();
+                if !(tx >= 0.0 && ty >= 0.0 && tx < w as f32 && ty < h as f32) {
+                    continue;
+                }
+                let (tx, ty) = (tx as usize, ty as usize);
+                let j = ty * w + tx;
+                let t = self.tmp[j];
+                self.tmp[j] = if t == 0 { v } else { t.min(v) };
+                x0 = x0.min(tx);
+                y0 = y0.min(ty);
+                x1 = x1.max(tx + 1);
+                y1 = y1.max(ty + 1);
+            }
+        }
+        m.clear(w);
+        if x0 == usize::MAX {
+            return;
+        }
+        let dst = grow(Roi { x0, y0, x1, y1 }, 2, w, h);
+        // Closing (dilate tmp → values, erode values → tmp), then opening (erode
+        // tmp → tmp2; the closed map's pixels next to what survived, tmp2 ⊕ tmp →
+        // values). Values are the pixels' own; filled holes take their smallest
+        // neighbour's.
+        dilate(&self.tmp, &mut m.values, w, h, dst);
+        erode(&m.values, &mut self.tmp, w, h, dst);
+        erode(&self.tmp, &mut self.tmp2, w, h, dst);
+        reconstruct(&self.tmp2, &self.tmp, &mut m.values, w, h, dst);
+        // Keep foreground pixels; scratch back to zero.
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        for y in dst.y0..dst.y1 {
+            for x in dst.x0..dst.x1 {
+                let i = y * w + x;
+                let v = if fg.is_fg(i) { m.values[i] } else { 0 };
+                m.values[i] = v;
+                self.tmp[i] = 0;
+                self.tmp2[i] = 0;
+                if v != 0 {
+                    x0 = x0.min(x);
+                    y0 = y0.min(y);
+                    x1 = x1.max(x + 1);
+                    y1 = y1.max(y + 1);
+                }
+            }
+        }
+        if x0 != usize::MAX {
+            m.bbox = Roi { x0, y0, x1, y1 };
+            m.valid = true;
+        }
+    }
+
+    /// Eq. 7: removes the edges of `graph` between limb `limb`'s map and the pixels
+    /// outside it, except at the root (map pixels within `root_band_m` of it).
+    /// Returns the number of edges cut.
+    pub fn cut(&self, limb: usize, graph: &mut Graph, root_band_m: f32) -> usize {
+        let w = self.width;
+        let m = &self.maps[limb];
+        let keep = 1 + (root_band_m * 1000.0).clamp(0.0, 65534.0) as u16;
+        let mut cut = 0;
+        let b = m.bbox;
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                let v = m.values[i];
+                if v == 0 || v <= keep {
+                    continue;
+                }
+                for k in 0..8 {
+                    if graph.weights[i][k] == NO_EDGE {
+                        continue;
+                    }
+                    let j = graph.neighbour(i, k);
+                    if m.values[j] == 0 {
+                        graph.cut(i, k);
+                        cut += 1;
+                    }
+                }
+            }
+        }
+        cut
+    }
+
+    /// Bridges the body behind the `limbs`' maps: for each pixel outside them next to
+    /// one, a straight walk (right, down and the two downward diagonals) across the
+    /// maps to the first pixel beyond; where that pixel is foreground, lies behind
+    /// the map pixels crossed (as the body a limb hides does) and within
+    /// `max_len_m` in 3D, the two are joined by an edge of their 3D distance. Once a
+    /// limb is cut free, the torso it covered would otherwise fall apart along it
+    /// (a forearm across the chest parts the neck and head from the belly).
+    /// Returns the number of bridges added.
+    /// `inv_f` is metres per pixel at 1 m depth.
+    pub fn bridge(
+        &self,
+        limbs: [bool; 4],
+        graph: &mut Graph,
+        fg: &Foreground,
+        inv_f: f32,
+        max_len_m: f32,
+    ) -> usize {
+        let (w, h) = (self.width as isize, self.height as isize);
+        let region = self.flow_region(limbs, 1);
+        let mut added = 0;
+        const DIRS: [(isize, isize); 4] = [(1, 0), (0, 1), (1, 1), (-1, 1)];
+        for y in region.y0..region.y1 {
+            for x in region.x0..region.x1 {
+                let p = y * self.width + x;
+                if !fg.is_fg(p) || self.covers(limbs, p) {
+                    continue;
+                }
+                let zp = fg.depth_m[p];
+                // Longest walk: the bridge's length in pixels at this depth.
+                let steps = (max_len_m / (zp * inv_f).max(1e-4)).min(200.0) as isize;
+                for (dx, dy) in DIRS {
+                    let (mut cx, mut cy) = (x as isize + dx, y as isize + dy);
+                    let mut zmin = f32::INFINITY;
+                    let mut crossed = 0;
+                    while crossed <= steps && cx >= 0 && cy >= 0 && cx < w && cy < h {
+                        let q = (cy * w + cx) as usize;
+                        if !self.covers(limbs, q) {
+                            break;
+                        }
+                        let zq = fg.depth_m[q];
+                        if zq > 0.0 {
+                            zmin = zmin.min(zq);
+                        }
+                        crossed += 1;
+                        cx += dx;
+                        cy += dy;
+                    }
+                    if crossed == 0 || crossed > steps || cx < 0 || cy < 0 || cx >= w || cy >= h {
+                        continue;
+                    }
+                    let r = (cy * w + cx) as usize;
+                    if !fg.is_fg(r) {
+                        continue;
+                    }
+                    let zr = fg.depth_m[r];
+                    if !(zp > zmin && zr > zmin) {
+                        continue;
+                    }
+                    let (a, b) = (fg.points[p], fg.points[r]);
+                    let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2))
+                        .sqrt();
+                    if d <= max_len_m {
+                        if !graph.add_bridge(p, r, d) {
+                            return added;
+                        }
+                        added += 1;
+                    }
+                }
+            }
+        }
+        added
+    }
+
+    /// Grows limb `limb`'s map from its distal half (values of at least half its
+    /// largest) across `graph`'s edges into foreground pixels that came at least
+    /// `min_approach_m` nearer the camera since `prev_depth_m` (the previous
+    /// frame's foreground depth, 0 where none), at most `steps` pixels out. Returns
+    /// the number of pixels added.
+    pub fn grow(
+        &mut self,
+        limb: usize,
+        graph: &Graph,
+        fg: &Foreground,
+        prev_depth_m: &[f32],
+        min_approach_m: f32,
+        steps: usize,
+    ) -> usize {
+        let w = self.width;
+        let split = 1 + self.max_value(limb).saturating_sub(1) / 2;
+        let m = &mut self.maps[limb];
+        let b = m.bbox;
+        self.stack.clear();
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= split {
+                    self.stack.push(i as u32);
+                }
+            }
+        }
+        let mut added = 0;
+        let (mut x0, mut y0, mut x1, mut y1) = (b.x0, b.y0, b.x1, b.y1);
+        // Breadth-first rings: `stack[start..]` is the current ring.
+        let mut start = 0;
+        for _ in 0..steps {
+            let end = self.stack.len();
+            if start == end {
+                break;
+            }
+            for s in start..end {
+                let p = self.stack[s] as usize;
+                let vp = m.values[p];
+                for k in 0..8 {
+                    if graph.weights[p][k] == NO_EDGE {
+                        continue;
+                    }
+                    let q = graph.neighbour(p, k);
+                    if m.values[q] != 0 || !fg.is_fg(q) {
+                        continue;
+                    }
+                    let (zq, zp) = (fg.depth_m[q], prev_depth_m[q]);
+                    if !(zp > 0.0 && zp - zq >= min_approach_m) {
+                        continue;
+                    }
+                    m.values[q] = vp.saturating_add(1);
+                    self.stack.push(q as u32);
+                    added += 1;
+                    let (x, y) = (q % w, q / w);
+                    x0 = x0.min(x);
+                    y0 = y0.min(y);
+                    x1 = x1.max(x + 1);
+                    y1 = y1.max(y + 1);
+                }
+            }
+            start = end;
+        }
+        m.bbox = Roi { x0, y0, x1, y1 };
+        added
+    }
+
+    /// Largest value in limb `limb`'s map.
+    pub fn max_value(&self, limb: usize) -> u16 {
+        let m = &self.maps[limb];
+        let b = m.bbox;
+        let mut v = 0;
+        for y in b.y0..b.y1 {
+            for &x in &m.values[y * self.width + b.x0..y * self.width + b.x1] {
+                v = v.max(x);
+            }
+        }
+        v
+    }
+
+    /// True when pixel `i` lies in the map of one of `limbs`.
+    pub fn covers(&self, limbs: [bool; 4], i: usize) -> bool {
+        self.maps
+            .iter()
+            .zip(limbs)
+            .any(|(m, on)| on && m.values[i] != 0)
+    }
+}
+
+/// 3×3 dilation over `r`: nonzero pixels keep their value, zero ones take their
+/// smallest nonzero neighbour's.
+fn dilate(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let own = src[y * w + x];
+            if own != 0 {
+                dst[y * w + x] = own;
+                continue;
+            }
+            let mut best = 0u16;
+            for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                    let v = src[yy * w + xx];
+                    if v != 0 && (best == 0 || v < best) {
+                        best = v;
+                    }
+                }
+            }
+            dst[y * w + x] = best;
+        }
+    }
+}
+
+/// 3×3 erosion over `r`: a pixel stays (with its own value) when its whole 3×3
+/// neighbourhood inside the image is nonzero.
+fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let v = src[y * w + x];
+            let mut keep = v != 0;
+            if keep {
+                'n: for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                        if src[yy * w + xx] == 0 {
+                            keep = false;
+                            break 'n;
+                        }
+                    }
+                }
+            }
+            dst[y * w + x] = if keep { v } else { 0 };
+        }
+    }
+}
+
+/// The pixels of `orig` with a nonzero pixel of `eroded` in their 3×3
+/// neighbourhood, with `orig`'s values (the dilation of an erosion, kept inside the
+/// original).
+fn reconstruct(eroded: &[u16], orig: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let v = orig[y * w + x];
+            let mut near = false;
+            if v != 0 {
+                'n: for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                        if eroded[yy * w + xx] != 0 {
+                            near = true;
+                            break 'n;
+                        }
+                    }
+                }
+            }
+            dst[y * w + x] = if near { v } else { 0 };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_map_stays_put_without_motion_and_follows_a_translation() {
+        let (w, h) = (40, 30);
+        let mut maps = SegmentMaps::new(w, h);
+        let mut fg = Foreground::new(w, h);
+        for d in fg.depth_m.iter_mut() {
+            *d = 2.0;
+        }
+        // A 10×6 block of map values.
+        {
+            let m = &mut maps.maps[1];
+            for y in 10..16 {
+                for x in 10..20 {
+                    m.values[y * w + x] = 1 + (x as u16) * 10;
+                }
+            }
+            m.bbox = Roi {
+                x0: 10,
+                y0: 10,
+                x1: 20,
+                y1: 16,
+            };
+            m.valid = true;
+        }
+        let before = maps.maps[1].values.clone();
+        let mut flow = Flow::new(w, h);
+        maps.propagate(1, &flow, &fg);
+        assert_eq!(maps.maps[1].values, before, "zero flow must leave the map");
+        assert_eq!(
+            maps.maps[1].bbox,
+            Roi {
+                x0: 10,
+                y0: 10,
+                x1: 20,
+                y1: 16
+            }
+        );
+        // Three pixels right, one down.
+        flow.u.fill(3.2);
+        flow.v.fill(0.9);
+        maps.propagate(1, &flow, &fg);
+        assert_eq!(
+            maps.maps[1].bbox,
+            Roi {
+                x0: 13,
+                y0: 11,
+                x1: 23,
+                y1: 17
+            }
+        );
+        assert_eq!(maps.maps[1].values[11 * w + 13], before[10 * w + 10]);
+        assert_eq!(maps.maps[1].pixels(w), 60);
+        // Only foreground survives.
+        for x in 0..w {
+            fg.depth_m[12 * w + x] = 0.0;
+        }
+        flow.u.fill(0.0);
+        flow.v.fill(0.0);
+        maps.propagate(1, &flow, &fg);
+        assert!((0..w).all(|x| maps.maps[1].values[12 * w + x] == 0));
+        assert!(maps.tmp.iter().all(|&v| v == 0));
+        assert!(maps.tmp2.iter().all(|&v| v == 0));
+    }
+}

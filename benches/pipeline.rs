@@ -114,5 +114,75 @@ fn ik(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, full_frame, median, graph_and_geodesic, ik);
+/// The Horn–Schunck stage on two consecutive frames of a hand passing in front of
+/// the body: over the person's box (what the tracker's region can grow to) and the
+/// full image, the default three levels of 40 iterations.
+fn flow(c: &mut Criterion) {
+    use geoskel_core::flow::{FlowConfig, FlowPyramid};
+    use geoskel_core::occlusion::gray_into;
+    use geoskel_core::synth::{BodyShape, Motion, Scene};
+    let mut g = c.benchmark_group("flow");
+    for profile in CameraProfile::ALL {
+        let scene = Scene::new(profile, BodyShape::AVERAGE, Motion::HandFront);
+        let k = profile.intrinsics();
+        let (w, h) = (k.width as usize, k.height as usize);
+        let bg = scene.render_background();
+        let mut t = geoskel_core::Tracker::new(Default::default(), k, Some(&bg.depth)).unwrap();
+        let i = (2.2 * k.fps) as usize;
+        let mut grays = Vec::new();
+        let mut pose = Pose::default();
+        let mut roi = Roi::default();
+        for f in [i, i + 1] {
+            let fr = scene.render(f);
+            t.track(&fr.depth, Some(fr.intensity_view()), 0, &mut pose)
+                .unwrap();
+            let fg = t.foreground();
+            roi = fg.roi;
+            let mut out = vec![0.0f32; w * h];
+            let full = Roi {
+                x0: 0,
+                y0: 0,
+                x1: w,
+                y1: h,
+            };
+            gray_into(
+                Some(fr.intensity_view()),
+                fg,
+                full,
+                &mut None,
+                0.0,
+                &mut out,
+            );
+            grays.push(out);
+        }
+        let cfg = FlowConfig::default();
+        let mut pyr = FlowPyramid::new(w, h, cfg.levels);
+        for (name, r) in [
+            ("person_box", roi),
+            (
+                "full_image",
+                Roi {
+                    x0: 0,
+                    y0: 0,
+                    x1: w,
+                    y1: h,
+                },
+            ),
+        ] {
+            g.throughput(Throughput::Elements(r.area() as u64));
+            g.bench_function(
+                BenchmarkId::new(name, format!("{}_{}x{}", profile.name(), w, h)),
+                |b| {
+                    b.iter(|| {
+                        pyr.mark_stale();
+                        pyr.compute(&cfg, black_box(&grays[0]), black_box(&grays[1]), r)
+                    })
+                },
+            );
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, full_frame, median, graph_and_geodesic, ik, flow);
 criterion_main!(benches);

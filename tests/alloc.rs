@@ -3,7 +3,7 @@
 
 use geoskel_core::ik::{IkConfig, IkSolver};
 use geoskel_core::skeleton::{SkeletonModel, ROOT_DOFS};
-use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
+use geoskel_core::synth::{BodyShape, CameraProfile, Motion, RenderedFrame, Scene};
 use geoskel_core::{Pose, TrackState, Tracker, TrackerConfig};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -40,31 +40,41 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn track_allocates_nothing_after_the_first_frame() {
     for profile in CameraProfile::ALL {
-        let scene = Scene::new(profile, BodyShape::AVERAGE, Motion::Wave);
+        // A hand passing in front of the body: the occlusion stage (flow, maps,
+        // cuts, bridges) runs.
+        let scene = Scene::new(profile, BodyShape::AVERAGE, Motion::HandFront);
         let k = profile.intrinsics();
         let fps = k.fps as usize;
         let bg = scene.render_background();
         // Calibration, tracking, an empty room (lost), the person back in the T-pose.
-        let mut frames: Vec<Vec<u16>> = (0..2 * fps).map(|i| scene.render(i).depth).collect();
-        frames.extend(std::iter::repeat_n(bg.depth.clone(), fps));
-        frames.extend((0..fps / 2).map(|i| scene.render(i).depth));
-        let intensity = scene.render(0);
+        let mut frames: Vec<RenderedFrame> = geoskel_tests::render_all(&scene, 3 * fps);
+        frames.extend(std::iter::repeat_n(bg.clone(), fps));
+        frames.extend(geoskel_tests::render_all(&scene, fps / 2));
         let mut tracker = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).unwrap();
         let mut pose = Pose::default();
         let mut states = Vec::with_capacity(frames.len());
         tracker
-            .track(&frames[0], Some(intensity.intensity_view()), 0, &mut pose)
+            .track(
+                &frames[0].depth,
+                Some(frames[0].intensity_view()),
+                0,
+                &mut pose,
+            )
             .unwrap();
         ALLOCS.store(0, Ordering::SeqCst);
         COUNTING.store(true, Ordering::SeqCst);
         for (i, f) in frames.iter().enumerate().skip(1) {
             let stamp = (i as f64 * 1e9 / k.fps) as i64;
             tracker
-                .track(f, Some(intensity.intensity_view()), stamp, &mut pose)
+                .track(&f.depth, Some(f.intensity_view()), stamp, &mut pose)
                 .unwrap();
             states.push(pose.state);
         }
         COUNTING.store(false, Ordering::SeqCst);
+        assert!(
+            tracker.flow_frames() > 0,
+            "{profile:?}: the occlusion stage never ran"
+        );
         let n = ALLOCS.load(Ordering::SeqCst);
         assert_eq!(
             n,

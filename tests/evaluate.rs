@@ -61,6 +61,10 @@ fn main() {
         println!("flow ran in {} frames", r.flow_frames);
         return;
     }
+    if args.first().map(|a| a == "--compare").unwrap_or(false) {
+        compare(&args[1..]);
+        return;
+    }
     if args.first().map(|a| a == "--occlusion").unwrap_or(false) {
         occlusion_table();
         return;
@@ -231,5 +235,57 @@ fn occlusion_table() {
                 1000.0 * t.2 / t.3.max(1) as f64
             );
         }
+    }
+}
+
+/// `--compare CONFIG.json...`: the occlusion figures of several configurations on
+/// the same rendered sequences (each sequence rendered once).
+fn compare(paths: &[String]) {
+    let configs: Vec<geoskel_core::TrackerConfig> = paths
+        .iter()
+        .map(|p| serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("json"))
+        .collect();
+    let profiles: Vec<CameraProfile> = match std::env::var("GEOSKEL_EVAL_PROFILE") {
+        Ok(p) => CameraProfile::from_name(&p).into_iter().collect(),
+        Err(_) => CameraProfile::ALL.to_vec(),
+    };
+    for profile in profiles {
+        let mut tot = vec![(0usize, 0usize, 0.0f64, 0usize); configs.len()];
+        for body in BodyShape::ALL {
+            for motion in Motion::OCCLUDED {
+                let scene = Scene::new(profile, body, motion);
+                let frames = geoskel_tests::render_all(&scene, scene.default_frames());
+                let mut line = format!(
+                    "{} {:.2} {:<11}",
+                    profile.name(),
+                    body.height_m,
+                    motion.name()
+                );
+                for (ci, cfg) in configs.iter().enumerate() {
+                    let r = geoskel_tests::track_frames(&scene, &frames, cfg.clone());
+                    let o = &r.eval.occlusion;
+                    line.push_str(&format!(
+                        " | {:>5.1}% {:>5.1} mm",
+                        100.0 * o.both_hands_rate(),
+                        1000.0 * o.mean_joint_error()
+                    ));
+                    let t = &mut tot[ci];
+                    t.0 += o.frames;
+                    t.1 += o.both_hands;
+                    t.2 += o.joint_err_sum;
+                    t.3 += o.joint_frames;
+                }
+                println!("{line}");
+            }
+        }
+        let mut line = format!("{} all  {:<11}", profile.name(), "");
+        for t in &tot {
+            line.push_str(&format!(
+                " | {:>5.1}% {:>5.1} mm",
+                100.0 * t.1 as f64 / t.0.max(1) as f64,
+                1000.0 * t.2 / t.3.max(1) as f64
+            ));
+        }
+        println!("{line}");
     }
 }

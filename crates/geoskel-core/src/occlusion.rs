@@ -33,12 +33,17 @@ pub struct OcclusionConfig {
     /// Map pixels within this geodesic distance of the limb's root keep their edges
     /// (the limb's joint with the body), metres. Default 0.1.
     pub root_band_m: f32,
+    /// A found limb whose region's extent beyond τ drops below this fraction of
+    /// the last frame's is taken for one joined to the body partway and handled
+    /// as lost. Default 0.75.
+    pub shrink_ratio: f32,
     /// Refine the flow of a lost limb by direct affine registration of its map's
     /// two halves (distal: hand and forearm; proximal) on their own pixels, started
     /// from the Horn–Schunck flow's mean over each (which stays the fallback).
-    /// Default false (measured: shading that changes as a limb turns misleads it;
-    /// 58% of hands found in occlusion on the Kinect-class hand_front sequence
-    /// against 96% with the flow alone).
+    /// A dense flow's smoothness blends a thin moving forearm with the still body
+    /// behind it and lags; the registration uses the limb's pixels only. Default
+    /// true (measured on the synthetic hand_front sequences, Kinect-class: both
+    /// hands found in 71–85% of the occluded frames with it, 0–59% without).
     pub affine_refine: bool,
     /// After the flow, a lost limb's map grows from its distal half into joined
     /// pixels that came nearer the camera since the previous frame by at least
@@ -69,7 +74,8 @@ impl Default for OcclusionConfig {
             flow: FlowConfig::default(),
             max_missing_s: 3.0,
             root_band_m: 0.1,
-            affine_refine: false,
+            shrink_ratio: 0.75,
+            affine_refine: true,
             grow_m: 0.0,
             grow_min_approach_m: 0.02,
             depth_weight: 0.0,
@@ -352,10 +358,11 @@ impl SegmentMaps {
     }
 
     /// Eq. 6 and the clean-up: moves limb `limb`'s map by `flow` (each pixel to its
-    /// rounded destination; where several land, the one nearest the root wins),
-    /// closes and opens it with 3×3 squares to fill the holes the splatting leaves
-    /// and drop specks, and keeps only foreground pixels. A zero flow leaves a
-    /// clean map where it is.
+    /// rounded destination; where several land, the one nearest the root wins;
+    /// where a stretching flow leaves a hole, the pixel looks back along the flow
+    /// for its source), closes and opens it with 3×3 squares to fill what holes
+    /// remain and drop specks, and keeps only foreground pixels. A zero flow leaves
+    /// a clean map where it is.
     pub fn propagate(&mut self, limb: usize, flow: &Flow, fg: &Foreground) {
         self.propagate_with(limb, fg, |_, _, i, _| (flow.u[i], flow.v[i]));
     }
@@ -400,11 +407,44 @@ impl SegmentMaps {
                 y1 = y1.max(ty + 1);
             }
         }
-        m.clear(w);
         if x0 == usize::MAX {
+            m.clear(w);
             return;
         }
         let dst = grow(Roi { x0, y0, x1, y1 }, 2, w, h);
+        // Where a stretching flow left holes, look back: the source of pixel q is
+        // the fixed point of p = q − disp(p) (three steps from p = q).
+        for y in dst.y0..dst.y1 {
+            for x in dst.x0..dst.x1 {
+                let j = y * w + x;
+                if self.tmp[j] != 0 {
+                    continue;
+                }
+                let (mut px, mut py) = (x as f32, y as f32);
+                let mut src_v = 0;
+                for _ in 0..3 {
+                    let (sx, sy) = (px.round(), py.round());
+                    if !(sx >= 0.0 && sy >= 0.0 && sx < w as f32 && sy < h as f32) {
+                        src_v = 0;
+                        break;
+                    }
+                    let (sx, sy) = (sx as usize, sy as usize);
+                    let i = sy * w + sx;
+                    src_v = m.values[i];
+                    let (dx, dy) = disp(sx, sy, i, src_v);
+                    px = x as f32 - dx;
+                    py = y as f32 - dy;
+                }
+                let (sx, sy) = (px.round(), py.round());
+                if src_v != 0 && sx >= 0.0 && sy >= 0.0 && sx < w as f32 && sy < h as f32 {
+                    let v = m.values[sy as usize * w + sx as usize];
+                    if v != 0 {
+                        self.tmp[j] = v;
+                    }
+                }
+            }
+        }
+        m.clear(w);
         // Closing (dilate tmp → values, erode values → tmp), then opening (erode
         // tmp → tmp2; the closed map's pixels next to what survived, tmp2 ⊕ tmp →
         // values). Values are the pixels' own; filled holes take their smallest
@@ -607,6 +647,41 @@ impl SegmentMaps {
         added
     }
 
+    /// How far beyond `tau` the region of Eq. 4 holding pixel `tip` begins: the
+    /// smallest `d − τ` over the pixels joined to it with `d > τ`, metres. A limb
+    /// found after a cut whose region does not start near τ hangs on the body by
+    /// a bridge or a stray edge, not at its root.
+    pub fn root_gap(&mut self, graph: &Graph, geo: &GeodesicMap, tip: u32, tau: f32) -> f32 {
+        if !(geo.dist[tip as usize] > tau) {
+            return f32::INFINITY;
+        }
+        self.stack.clear();
+        self.stack.push(tip);
+        self.tmp2[tip as usize] = 1;
+        let mut best = geo.dist[tip as usize];
+        let mut s = 0;
+        while s < self.stack.len() {
+            let p = self.stack[s] as usize;
+            s += 1;
+            best = best.min(geo.dist[p]);
+            for k in 0..8 {
+                if graph.weights[p][k] == NO_EDGE {
+                    continue;
+                }
+                let q = graph.neighbour(p, k);
+                let d = geo.dist[q];
+                if self.tmp2[q] == 0 && d > tau && d.is_finite() {
+                    self.tmp2[q] = 1;
+                    self.stack.push(q as u32);
+                }
+            }
+        }
+        for &p in &self.stack {
+            self.tmp2[p as usize] = 0;
+        }
+        best - tau
+    }
+
     /// Largest value in limb `limb`'s map.
     pub fn max_value(&self, limb: usize) -> u16 {
         let m = &self.maps[limb];
@@ -703,6 +778,81 @@ mod tests {
     use super::*;
 
     #[test]
+    fn gray_images_from_every_kind_of_intensity() {
+        let (w, h) = (4usize, 3usize);
+        let mut fg = Foreground::new(w, h);
+        fg.depth_m[5] = 2.0;
+        let roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let mut out = vec![0.0f32; w * h];
+        let mut s16 = None;
+        let g8: Vec<u8> = (0..12).map(|i| (i * 20) as u8).collect();
+        assert_eq!(
+            gray_into(
+                Some(Intensity::Gray8(&g8)),
+                &fg,
+                roi,
+                &mut s16,
+                0.0,
+                &mut out
+            ),
+            FlowSource::Gray8
+        );
+        assert!((out[3] - 60.0 / 255.0).abs() < 1e-6);
+        let rgb: Vec<u8> = (0..36).map(|i| if i % 3 == 0 { 255 } else { 0 }).collect();
+        assert_eq!(
+            gray_into(
+                Some(Intensity::Rgb8(&rgb)),
+                &fg,
+                roi,
+                &mut s16,
+                0.0,
+                &mut out
+            ),
+            FlowSource::Rgb8
+        );
+        assert!((out[7] - 0.299).abs() < 1e-6);
+        // 16-bit: scaled by the first frame's brightest pixel, then kept.
+        let a: Vec<u16> = (0..12).map(|i| 1000 * i as u16).collect();
+        assert_eq!(
+            gray_into(
+                Some(Intensity::Gray16(&a)),
+                &fg,
+                roi,
+                &mut s16,
+                0.0,
+                &mut out
+            ),
+            FlowSource::Gray16
+        );
+        assert!((out[11] - 1.0).abs() < 1e-6 && (out[5] - 5.0 / 11.0).abs() < 1e-6);
+        let b: Vec<u16> = a.iter().map(|v| v / 2).collect();
+        gray_into(
+            Some(Intensity::Gray16(&b)),
+            &fg,
+            roi,
+            &mut s16,
+            0.0,
+            &mut out,
+        );
+        assert!(
+            (out[11] - 0.5).abs() < 1e-3,
+            "the scale must stay that of the first frame"
+        );
+        // No intensity: the depth.
+        assert_eq!(
+            gray_into(None, &fg, roi, &mut s16, 0.0, &mut out),
+            FlowSource::Depth
+        );
+        assert_eq!(out[5], 0.5);
+        assert_eq!(out[0], 1.0);
+    }
+
+    #[test]
     fn a_map_stays_put_without_motion_and_follows_a_translation() {
         let (w, h) = (40, 30);
         let mut maps = SegmentMaps::new(w, h);
@@ -764,5 +914,156 @@ mod tests {
         assert!((0..w).all(|x| maps.maps[1].values[12 * w + x] == 0));
         assert!(maps.tmp.iter().all(|&v| v == 0));
         assert!(maps.tmp2.iter().all(|&v| v == 0));
+    }
+
+    /// A 30×20 flat body at 2 m, a 3 cm-nearer vertical "forearm" strip over
+    /// columns 12..16 from row 2 to row 17, joined at its top (rows 0..2, the
+    /// root) and touching the body along its sides; the graph of Eq. 1 over it.
+    fn scene() -> (Foreground, Graph, SegmentMaps, crate::camera::Projection) {
+        use crate::graph::{build_graph, GraphConfig};
+        let (w, h) = (30usize, 20usize);
+        let k = crate::camera::Intrinsics {
+            width: w as u32,
+            height: h as u32,
+            fx: 300.0,
+            fy: 300.0,
+            cx: 14.5,
+            cy: 9.5,
+            depth_unit_m: 0.001,
+            fps: 30.0,
+        };
+        let proj = k.projection();
+        let mut fg = Foreground::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                let arm = (12..16).contains(&x) && y >= 2 && y < 18;
+                let z = if arm { 1.97 } else { 2.0 };
+                let i = y * w + x;
+                if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                    continue; // the image border is never foreground
+                }
+                fg.depth_m[i] = z;
+                fg.points[i] = proj.camera_from_pixel(x as f32, y as f32, z);
+            }
+        }
+        fg.roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        fg.count = w * h;
+        let mut g = Graph::new(w, h);
+        build_graph(&GraphConfig::default(), &fg, 1.0 / 300.0, &mut g);
+        let mut maps = SegmentMaps::new(w, h);
+        {
+            let m = &mut maps.maps[0];
+            for y in 1..18 {
+                for x in 12..16 {
+                    // 1 + 20 mm per row beyond the root.
+                    m.values[y * w + x] = 1 + 10 * y as u16 * 2;
+                }
+            }
+            m.bbox = Roi {
+                x0: 12,
+                y0: 1,
+                x1: 16,
+                y1: 18,
+            };
+            m.valid = true;
+        }
+        (fg, g, maps, proj)
+    }
+
+    #[test]
+    fn cut_frees_the_limb_but_keeps_its_root() {
+        let (fg, mut g, maps, _) = scene();
+        let w = fg.width;
+        let n = w * fg.height;
+        let mut heap = crate::geodesic::RadixHeap::new(n);
+        let mut geo = GeodesicMap::new(n);
+        let centre = 18 * w + 2; // lower left of the body
+        let tip = 17 * w + 13;
+        crate::geodesic::geodesic_grid(&g, centre, &mut heap, &mut geo);
+        let before = geo.dist[tip];
+        let cut = maps.cut(0, &mut g, 0.1);
+        assert!(cut > 0);
+        // Beside the strip's lower part every edge to the body is gone...
+        for y in 8..18 {
+            assert_eq!(g.weights[y * w + 12][3], NO_EDGE, "row {y}");
+            assert_eq!(g.weights[y * w + 11][4], NO_EDGE, "row {y}");
+        }
+        // ... near the root (values within 10 cm) they stay.
+        assert_ne!(g.weights[2 * w + 12][3], NO_EDGE);
+        crate::geodesic::geodesic_grid(&g, centre, &mut heap, &mut geo);
+        let after = geo.dist[tip];
+        assert!(after.is_finite(), "the limb must stay joined at its root");
+        // Now the tip is reached over the root: up the body, down the strip.
+        assert!(after > before + 0.05, "before {before}, after {after}");
+    }
+
+    #[test]
+    fn bridges_join_the_body_a_cut_limb_divides() {
+        let (fg, mut g, mut maps, proj) = scene();
+        let w = fg.width;
+        let n = w * fg.height;
+        // A strip over the whole height, with no root: cutting it parts the body.
+        {
+            let m = &mut maps.maps[0];
+            for y in 1..fg.height - 1 {
+                for x in 12..16 {
+                    m.values[y * w + x] = 500;
+                }
+            }
+            m.bbox = Roi {
+                x0: 12,
+                y0: 1,
+                x1: 16,
+                y1: fg.height - 1,
+            };
+        }
+        maps.cut(0, &mut g, 0.1);
+        let mut heap = crate::geodesic::RadixHeap::new(n);
+        let mut geo = GeodesicMap::new(n);
+        let (left, right) = (10 * w + 5, 10 * w + 25);
+        crate::geodesic::geodesic_grid(&g, left, &mut heap, &mut geo);
+        assert!(!geo.dist[right].is_finite());
+        let added = maps.bridge([true, false, false, false], &mut g, &fg, proj.inv_fx, 0.25);
+        assert!(added >= fg.height - 2, "{added} bridges");
+        crate::geodesic::geodesic_grid(&g, left, &mut heap, &mut geo);
+        let straight = {
+            let (a, b) = (fg.points[left], fg.points[right]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        assert!(geo.dist[right].is_finite());
+        assert!(
+            geo.dist[right] < 1.05 * straight,
+            "{} vs {straight}",
+            geo.dist[right]
+        );
+        // The strip itself stays cut off; bridges only join what lies behind it.
+        assert!(!geo.dist[10 * w + 13].is_finite());
+        g.clear_bridges();
+        crate::geodesic::geodesic_grid(&g, left, &mut heap, &mut geo);
+        assert!(!geo.dist[right].is_finite());
+    }
+
+    #[test]
+    fn root_gap_tells_a_limb_on_its_root_from_one_hanging_elsewhere() {
+        let (fg, g, mut maps, _) = scene();
+        let w = fg.width;
+        let n = w * fg.height;
+        let mut heap = crate::geodesic::RadixHeap::new(n);
+        let mut geo = GeodesicMap::new(n);
+        crate::geodesic::geodesic_grid(&g, 18 * w + 2, &mut heap, &mut geo);
+        let tip = 17 * w + 13;
+        let tau = 0.5 * geo.dist[tip];
+        let gap = maps.root_gap(&g, &geo, tip as u32, tau);
+        assert!(gap >= 0.0 && gap < 0.02, "gap {gap}");
+        assert!(maps.tmp2.iter().all(|&v| v == 0));
+        assert_eq!(
+            maps.root_gap(&g, &geo, tip as u32, geo.dist[tip] + 1.0),
+            f32::INFINITY
+        );
     }
 }

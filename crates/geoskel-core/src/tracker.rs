@@ -150,6 +150,8 @@ pub struct Tracker {
     prev_depth: Vec<f32>,
     prev_depth_valid: bool,
     prev_depth_roi: Roi,
+    /// Per limb: its region's extent beyond τ when last found, metres.
+    last_extent: [f32; 4],
 }
 
 impl Tracker {
@@ -261,6 +263,7 @@ impl Tracker {
             prev_depth: vec![0.0; n],
             prev_depth_valid: false,
             prev_depth_roi: Roi::default(),
+            last_extent: [0.0; 4],
             config,
             camera,
         })
@@ -611,12 +614,60 @@ impl Tracker {
         let mut lab = self.detect(m.tau_m, center, dt_s);
         let mut center = center;
         // Section 3.6: lost limbs with a map are carried by the flow and cut free.
-        let lost: [bool; 4] =
-            std::array::from_fn(|k| lab[k + 1].is_none() && self.maps.maps[k].valid);
+        // A limb whose region suddenly got much shorter has likely been joined to
+        // the body partway (a forearm over the belly: the "hand" is then the
+        // elbow); it is treated as lost too.
+        let ratio = self.config.occlusion.shrink_ratio;
+        let suspect: [bool; 4] = std::array::from_fn(|k| match lab[k + 1] {
+            Some(d) => {
+                let e = self.ext.items[d].dist - self.ext.tau;
+                self.maps.maps[k].valid && e < ratio * self.last_extent[k]
+            }
+            None => false,
+        });
+        let lost: [bool; 4] = std::array::from_fn(|k| {
+            (lab[k + 1].is_none() && self.maps.maps[k].valid) || suspect[k]
+        });
         if self.config.occlusion.enabled && lost.iter().any(|&l| l) {
-            if let Some((c, l)) = self.disocclude(lost, m.tau_m, dt_s) {
+            let first = self.ext;
+            let first_lab = lab;
+            if let Some((c, mut l)) = self.disocclude(lost, m.tau_m, dt_s) {
+                // A limb found again must hang on the body at its root.
+                for k in 0..4 {
+                    if let (true, Some(d)) = (lost[k], l[k + 1]) {
+                        // ... and end inside its carried map (else the label went
+                        // to another region).
+                        let e = self.ext.items[d];
+                        let inside = self.maps.maps[k].values[e.node as usize] != 0;
+                        let gap = self
+                            .maps
+                            .root_gap(&self.graph, &self.map, e.node, self.ext.tau);
+                        if !inside || gap > self.config.occlusion.root_band_m {
+                            l[k + 1] = None;
+                        }
+                    }
+                }
+                // The lost limbs from this pass, the rest as first found.
+                let second = self.ext;
+                let mut merged = Extremities {
+                    tau: second.tau,
+                    ..Extremities::default()
+                };
+                for j in 0..5 {
+                    let from_second = j >= 1 && lost[j - 1];
+                    let (src, d) = if from_second {
+                        (&second, l[j])
+                    } else {
+                        (&first, first_lab[j])
+                    };
+                    lab[j] = d.map(|d| {
+                        merged.items[merged.len] = src.items[d];
+                        merged.len += 1;
+                        merged.len - 1
+                    });
+                }
+                self.ext = merged;
                 center = c;
-                lab = l;
                 out.landmarks[Landmark::Center as usize] = Some(c);
             }
         }
@@ -625,6 +676,7 @@ impl Tracker {
             match lab[k + 1] {
                 Some(d) => {
                     let e = self.ext.items[d];
+                    self.last_extent[k] = e.dist - self.ext.tau;
                     self.maps
                         .build(k, &self.graph, &self.map, e.node, self.ext.tau);
                 }

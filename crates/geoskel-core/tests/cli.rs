@@ -131,9 +131,18 @@ fn default_run_uses_the_bundled_fixture_and_prints_a_summary() {
         "time per frame median",
         "head",
         "left_hand",
+        "optical flow   on 16-bit gray (amplitude)",
     ] {
         assert!(s.contains(want), "summary lacks {want:?}:\n{s}");
     }
+}
+
+#[test]
+fn no_flow_turns_the_occlusion_stage_off() {
+    let o = track().arg("--no-flow").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8(o.stdout).unwrap();
+    assert!(s.contains("optical flow   off (--no-flow)"), "{s}");
 }
 
 #[test]

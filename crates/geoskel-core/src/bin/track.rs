@@ -34,6 +34,10 @@ struct Args {
     /// adult, scaled to the person during calibration).
     #[arg(long)]
     skeleton: Option<PathBuf>,
+    /// Turn off the self-occlusion stage (optical flow, segment maps, edge cutting),
+    /// for comparison; the same as `"occlusion": {"enabled": false}` in the config.
+    #[arg(long)]
+    no_flow: bool,
     /// Leave `timings_us` out of the pose stream, so that runs are byte-identical.
     #[arg(long)]
     no_timings: bool,
@@ -59,13 +63,16 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(BUNDLED));
     let rec = Recording::open(&path)?;
-    let config: TrackerConfig = match &args.config {
+    let mut config: TrackerConfig = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
             serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?
         }
         None => TrackerConfig::default(),
     };
+    if args.no_flow {
+        config.occlusion.enabled = false;
+    }
     let model = match &args.skeleton {
         Some(p) => geoskel_core::skeleton::SkeletonModel::from_urdf_file(p)
             .map_err(|e| format!("{}: {e}", p.display()))?,
@@ -141,6 +148,15 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             pct(0.5),
             pct(0.95)
         );
+        if tracker.config().occlusion.enabled {
+            println!(
+                "optical flow   on {}, ran in {} frames (a lost limb)",
+                tracker.flow_source().as_str(),
+                tracker.flow_frames()
+            );
+        } else {
+            println!("optical flow   off (--no-flow)");
+        }
         if let Some(m) = tracker.measures() {
             println!(
                 "person         height {:.2} m, span {:.2} m, tau {:.3} m",

@@ -59,6 +59,29 @@ fn main() {
             println!("{line}");
         }
         println!("flow ran in {} frames", r.flow_frames);
+        let mut fl: Vec<u32> = r
+            .poses
+            .iter()
+            .map(|p| p.timings.flow_us)
+            .filter(|&t| t > 0)
+            .collect();
+        let mut tot: Vec<u32> = r
+            .poses
+            .iter()
+            .filter(|p| p.timings.flow_us > 0)
+            .map(|p| p.timings.total_us)
+            .collect();
+        fl.sort_unstable();
+        tot.sort_unstable();
+        if !fl.is_empty() {
+            println!(
+                "flow stage median {} us, frame total median {} us (frames with flow)",
+                fl[fl.len() / 2],
+                tot[tot.len() / 2]
+            );
+        }
+        print!("{}", r.eval.table());
+        print!("{}", r.eval.joint_table());
         return;
     }
     if args.first().map(|a| a == "--compare").unwrap_or(false) {

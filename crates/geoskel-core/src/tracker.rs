@@ -628,6 +628,7 @@ impl Tracker {
         let lost: [bool; 4] = std::array::from_fn(|k| {
             (lab[k + 1].is_none() && self.maps.maps[k].valid) || suspect[k]
         });
+        let mut recovered = [false; 4];
         if self.config.occlusion.enabled && lost.iter().any(|&l| l) {
             let first = self.ext;
             let first_lab = lab;
@@ -667,6 +668,9 @@ impl Tracker {
                     });
                 }
                 self.ext = merged;
+                for k in 0..4 {
+                    recovered[k] = lost[k] && lab[k + 1].is_some();
+                }
                 center = c;
                 out.landmarks[Landmark::Center as usize] = Some(c);
             }
@@ -713,7 +717,17 @@ impl Tracker {
             self.weak_since_s = 0.0;
         }
         let ext = self.ext;
-        self.secondary(&ext, lab, out);
+        // A limb found through the occlusion stage gives its tip only: the path back
+        // from it to the elbow or knee runs through a carried map whose inner end
+        // need not be the limb's (the fit places the elbow from the hand and the
+        // shoulder instead).
+        let mut sec = lab;
+        for k in 0..4 {
+            if recovered[k] {
+                sec[k + 1] = None;
+            }
+        }
+        self.secondary(&ext, sec, out);
     }
 
     /// Extremities at τ (retrying a slightly larger τ where limbs stay joined) and

@@ -43,7 +43,7 @@ fn flow_finds_hands_in_front_of_the_body() {
         100.0 * r_off
     );
     assert!(
-        r_on >= r_off + 0.2 && r_on >= 0.5,
+        r_on >= r_off + 0.3 && r_on >= 0.8,
         "with flow {r_on:.3}, without {r_off:.3}"
     );
 }

@@ -55,6 +55,18 @@ pub struct OcclusionConfig {
     pub grow_m: f32,
     /// See [`OcclusionConfig::grow_m`], metres. Default 0.02.
     pub grow_min_approach_m: f32,
+    /// Extend a lost limb's carried map along its forearm (shank) axis, within this
+    /// distance of the axis (about a hand's radius: the body behind a hand lies
+    /// farther), toward the length the limb had when last seen whole (see
+    /// [`SegmentMaps::extend`]), metres. 0 turns it off. Default 0.04 (measured on
+    /// the Kinect-class hand_front sequences: 5 cm takes in the torso of the 1.95 m
+    /// person).
+    pub extend_radius_m: f32,
+    /// Give the elbow (knee) of a limb found through this stage too, walking back
+    /// from its tip through the cut graph. Default false (measured: the walk often
+    /// ends off the limb and the fitted arm and torso follow it; ToF hand_front
+    /// joint error 48 / 54 / 63 mm without, 62 / 89 / 96 mm with).
+    pub recovered_secondary: bool,
     /// Weight of the depth in the image the flow runs on: the intensity plus this
     /// times the foreground depth in metres (background: the depth of the far
     /// limit), so that the steps in depth between a limb and the body behind it
@@ -75,6 +87,8 @@ impl Default for OcclusionConfig {
             max_missing_s: 3.0,
             root_band_m: 0.1,
             shrink_ratio: 0.75,
+            extend_radius_m: 0.04,
+            recovered_secondary: false,
             affine_refine: true,
             grow_m: 0.0,
             grow_min_approach_m: 0.02,
@@ -682,6 +696,145 @@ impl SegmentMaps {
         best - tau
     }
 
+    /// Extends limb `limb`'s carried map along its distal half's axis toward the
+    /// length the limb is known to have: a map the flow carried too short (the
+    /// flow lags a moving hand) ends before the hand, which then stays joined to the
+    /// body it covers. From the distal end, pixels joined in `graph`, lying beyond
+    /// it along the axis (the principal direction of the distal half's 3D points,
+    /// pointing to its far end) and within `radius_m` of the axis, are added while
+    /// their value stays below `full_value` (1 + the limb's full extent beyond τ,
+    /// mm). Returns the number of pixels added.
+    pub fn extend(
+        &mut self,
+        limb: usize,
+        graph: &Graph,
+        fg: &Foreground,
+        full_value: u16,
+        radius_m: f32,
+    ) -> usize {
+        let w = self.width;
+        let vmax = self.max_value(limb);
+        if vmax == 0 || vmax >= full_value {
+            return 0;
+        }
+        let split = 1 + (vmax - 1) / 2;
+        let m = &mut self.maps[limb];
+        let b = m.bbox;
+        // Centroid, covariance and value correlation of the distal half.
+        let (mut n, mut c, mut vbar) = (0.0f64, [0.0f64; 3], 0.0f64);
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= split {
+                    let p = fg.points[i];
+                    for d in 0..3 {
+                        c[d] += p[d] as f64;
+                    }
+                    vbar += m.values[i] as f64;
+                    n += 1.0;
+                }
+            }
+        }
+        if n < 10.0 {
+            return 0;
+        }
+        for v in c.iter_mut() {
+            *v /= n;
+        }
+        vbar /= n;
+        let mut cov = [[0.0f64; 3]; 3];
+        let mut corr = [0.0f64; 3];
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= split {
+                    let p = fg.points[i];
+                    let d = [p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]];
+                    for r in 0..3 {
+                        corr[r] += d[r] * (m.values[i] as f64 - vbar);
+                        for q in 0..3 {
+                            cov[r][q] += d[r] * d[q];
+                        }
+                    }
+                }
+            }
+        }
+        // Principal axis by power iteration, oriented toward growing values.
+        let mut a = [1.0f64, 1.0, 1.0];
+        for _ in 0..30 {
+            let mut na = [0.0; 3];
+            for r in 0..3 {
+                na[r] = cov[r][0] * a[0] + cov[r][1] * a[1] + cov[r][2] * a[2];
+            }
+            let l = (na[0] * na[0] + na[1] * na[1] + na[2] * na[2]).sqrt();
+            if !(l > 0.0) {
+                return 0;
+            }
+            a = [na[0] / l, na[1] / l, na[2] / l];
+        }
+        if a[0] * corr[0] + a[1] * corr[1] + a[2] * corr[2] < 0.0 {
+            a = [-a[0], -a[1], -a[2]];
+        }
+        let coord = |p: [f32; 3]| {
+            let d = [p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]];
+            let t = d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - t * t;
+            (t as f32, r2.max(0.0).sqrt() as f32)
+        };
+        let mut tmax = f32::NEG_INFINITY;
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= split {
+                    tmax = tmax.max(coord(fg.points[i]).0);
+                }
+            }
+        }
+        let room_m = (full_value - vmax) as f32 * 0.001;
+        // Seeds: the distal end (within 3 cm of it along the axis).
+        self.stack.clear();
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= split && coord(fg.points[i]).0 >= tmax - 0.03 {
+                    self.stack.push(i as u32);
+                }
+            }
+        }
+        let (mut x0, mut y0, mut x1, mut y1) = (b.x0, b.y0, b.x1, b.y1);
+        let mut added = 0;
+        let mut s = 0;
+        while s < self.stack.len() {
+            let p = self.stack[s] as usize;
+            s += 1;
+            for k in 0..8 {
+                if graph.weights[p][k] == NO_EDGE {
+                    continue;
+                }
+                let q = graph.neighbour(p, k);
+                if m.values[q] != 0 || !fg.is_fg(q) {
+                    continue;
+                }
+                let (t, r) = coord(fg.points[q]);
+                let beyond = t - tmax;
+                if !(beyond > -0.03 && beyond <= room_m && r <= radius_m) {
+                    continue;
+                }
+                let v = (vmax as f32 + beyond.max(0.0) * 1000.0).min(full_value as f32) as u16;
+                m.values[q] = v.max(1);
+                self.stack.push(q as u32);
+                added += 1;
+                let (x, y) = (q % w, q / w);
+                x0 = x0.min(x);
+                y0 = y0.min(y);
+                x1 = x1.max(x + 1);
+                y1 = y1.max(y + 1);
+            }
+        }
+        m.bbox = Roi { x0, y0, x1, y1 };
+        added
+    }
+
     /// Largest value in limb `limb`'s map.
     pub fn max_value(&self, limb: usize) -> u16 {
         let m = &self.maps[limb];
@@ -1065,5 +1218,49 @@ mod tests {
             maps.root_gap(&g, &geo, tip as u32, geo.dist[tip] + 1.0),
             f32::INFINITY
         );
+    }
+
+    #[test]
+    fn extend_adds_the_rest_of_the_limb_but_not_the_body_behind() {
+        let (fg, g, mut maps, _) = scene();
+        let w = fg.width;
+        // Carried too short: only rows 1..10 of the strip (rows 2..18 are nearer).
+        let full = maps.maps[0].values[17 * w + 13];
+        for y in 10..18 {
+            for x in 12..16 {
+                maps.maps[0].values[y * w + x] = 0;
+            }
+        }
+        maps.maps[0].bbox = Roi {
+            x0: 12,
+            y0: 1,
+            x1: 16,
+            y1: 10,
+        };
+        let added = maps.extend(0, &g, &fg, full, 0.025);
+        let m = &maps.maps[0];
+        for y in 10..18 {
+            for x in 12..16 {
+                assert_ne!(m.values[y * w + x], 0, "strip pixel ({x}, {y}) not added");
+                assert!(m.values[y * w + x] <= full);
+            }
+        }
+        for y in 0..fg.height {
+            for x in (0..12).chain(16..w) {
+                assert_eq!(m.values[y * w + x], 0, "body pixel ({x}, {y}) taken");
+            }
+        }
+        assert_eq!(added, 8 * 4);
+        assert_eq!(
+            m.bbox,
+            Roi {
+                x0: 12,
+                y0: 1,
+                x1: 16,
+                y1: 18
+            }
+        );
+        // A full-length map is left alone.
+        assert_eq!(maps.extend(0, &g, &fg, full, 0.025), 0);
     }
 }

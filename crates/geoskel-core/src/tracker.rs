@@ -152,6 +152,9 @@ pub struct Tracker {
     prev_depth_roi: Roi,
     /// Per limb: its region's extent beyond τ when last found, metres.
     last_extent: [f32; 4],
+    /// Per limb: the longest its region has been seen beyond τ (a straight limb),
+    /// metres; 0 before it has been seen.
+    full_extent: [f32; 4],
 }
 
 impl Tracker {
@@ -264,6 +267,7 @@ impl Tracker {
             prev_depth_valid: false,
             prev_depth_roi: Roi::default(),
             last_extent: [0.0; 4],
+            full_extent: [0.0; 4],
             config,
             camera,
         })
@@ -594,6 +598,7 @@ impl Tracker {
         if self.obs_len >= need {
             let m = calibration::measure(&cc, &self.obs[..self.obs_len]);
             self.measures = Some(m);
+            self.full_extent = [0.0; 4];
             // Segment lengths to the person: head centre to ankles is 0.896 of height.
             let s = 0.896 * m.height_m as f64 / self.model_height;
             self.calibrate_model(s, &m);
@@ -681,6 +686,9 @@ impl Tracker {
                 Some(d) => {
                     let e = self.ext.items[d];
                     self.last_extent[k] = e.dist - self.ext.tau;
+                    if !recovered[k] {
+                        self.full_extent[k] = self.full_extent[k].max(self.last_extent[k]);
+                    }
                     self.maps
                         .build(k, &self.graph, &self.map, e.node, self.ext.tau);
                 }
@@ -723,7 +731,7 @@ impl Tracker {
         // shoulder instead).
         let mut sec = lab;
         for k in 0..4 {
-            if recovered[k] {
+            if recovered[k] && !self.config.occlusion.recovered_secondary {
                 sec[k + 1] = None;
             }
         }
@@ -798,6 +806,11 @@ impl Tracker {
                 self.propagate_affine(k);
             } else {
                 self.maps.propagate(k, self.pyramid.field(), &self.fg);
+            }
+            if oc.extend_radius_m > 0.0 && self.full_extent[k] > 0.0 {
+                let full = 1 + (self.full_extent[k] * 1000.0).min(65000.0) as u16;
+                self.maps
+                    .extend(k, &self.graph, &self.fg, full, oc.extend_radius_m);
             }
             if oc.grow_m > 0.0 && self.prev_depth_valid {
                 let z = self.fg.centroid[2].max(0.3);

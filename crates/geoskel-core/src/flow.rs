@@ -580,29 +580,36 @@ pub fn affine_register(
         t * (1.0 - ay) + b * ay
     };
     let huber = 0.03f32;
-    let cost_of = |a: &Affine| -> (f64, usize) {
-        let mut cost = 0.0f64;
-        let mut m = 0;
+    // Calls `f(i, x, y, sx, sy)` for every pixel inside whose warped position
+    // (sx, sy) stays where the images can be sampled.
+    let each = |a: &Affine, f: &mut dyn FnMut(usize, f32, f32, f32, f32)| {
         for y in roi.y0 + 1..roi.y1 - 1 {
             for x in roi.x0 + 1..roi.x1 - 1 {
                 let i = y * w + x;
                 if !inside(i) {
                     continue;
                 }
-                let (dx, dy) = a.displacement(x as f32, y as f32);
-                let (sx, sy) = (x as f32 + dx, y as f32 + dy);
-                if !(sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax) {
-                    continue;
+                let (xf, yf) = (x as f32, y as f32);
+                let (dx, dy) = a.displacement(xf, yf);
+                let (sx, sy) = (xf + dx, yf + dy);
+                if sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax {
+                    f(i, xf, yf, sx, sy);
                 }
-                let r = (sample(i1, sx, sy) - i0[i]).abs();
-                cost += if r <= huber {
-                    0.5 * (r * r) as f64
-                } else {
-                    (huber * (r - 0.5 * huber)) as f64
-                };
-                m += 1;
             }
         }
+    };
+    let cost_of = |a: &Affine| -> (f64, usize) {
+        let mut cost = 0.0f64;
+        let mut m = 0;
+        each(a, &mut |i, _, _, sx, sy| {
+            let r = (sample(i1, sx, sy) - i0[i]).abs();
+            cost += if r <= huber {
+                0.5 * (r * r) as f64
+            } else {
+                (huber * (r - 0.5 * huber)) as f64
+            };
+            m += 1;
+        });
         (cost / m.max(1) as f64, m)
     };
     let (start_cost, _) = cost_of(&a);
@@ -611,36 +618,25 @@ pub fn affine_register(
         let mut hm = [[0.0f64; 6]; 6];
         let mut g = [0.0f64; 6];
         let mut m = 0;
-        for y in roi.y0 + 1..roi.y1 - 1 {
-            for x in roi.x0 + 1..roi.x1 - 1 {
-                let i = y * w + x;
-                if !inside(i) {
-                    continue;
+        each(&a, &mut |i, x, y, sx, sy| {
+            let r = sample(i1, sx, sy) - i0[i];
+            let gx = 0.5 * (sample(i1, sx + 1.0, sy) - sample(i1, sx - 1.0, sy));
+            let gy = 0.5 * (sample(i1, sx, sy + 1.0) - sample(i1, sx, sy - 1.0));
+            let (ux, uy) = (x - c[0], y - c[1]);
+            let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
+            let wgt = if r.abs() <= huber {
+                1.0
+            } else {
+                (huber / r.abs()) as f64
+            };
+            for p in 0..6 {
+                g[p] += wgt * j[p] * r as f64;
+                for q in p..6 {
+                    hm[p][q] += wgt * j[p] * j[q];
                 }
-                let (dx, dy) = a.displacement(x as f32, y as f32);
-                let (sx, sy) = (x as f32 + dx, y as f32 + dy);
-                if !(sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax) {
-                    continue;
-                }
-                let r = sample(i1, sx, sy) - i0[i];
-                let gx = 0.5 * (sample(i1, sx + 1.0, sy) - sample(i1, sx - 1.0, sy));
-                let gy = 0.5 * (sample(i1, sx, sy + 1.0) - sample(i1, sx, sy - 1.0));
-                let (ux, uy) = (x as f32 - c[0], y as f32 - c[1]);
-                let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
-                let wgt = if r.abs() <= huber {
-                    1.0
-                } else {
-                    (huber / r.abs()) as f64
-                };
-                for p in 0..6 {
-                    g[p] += wgt * j[p] * r as f64;
-                    for q in p..6 {
-                        hm[p][q] += wgt * j[p] * j[q];
-                    }
-                }
-                m += 1;
             }
-        }
+            m += 1;
+        });
         if m < 30 {
             return None;
         }

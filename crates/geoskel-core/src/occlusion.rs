@@ -45,16 +45,6 @@ pub struct OcclusionConfig {
     /// true (measured on the synthetic hand_front sequences, Kinect-class: both
     /// hands found in 71–85% of the occluded frames with it, 0–59% without).
     pub affine_refine: bool,
-    /// After the flow, a lost limb's map grows from its distal half into joined
-    /// pixels that came nearer the camera since the previous frame by at least
-    /// [`OcclusionConfig::grow_min_approach_m`] (what a hand moving over the body
-    /// covers), up to this far, metres; the body it rests on does not move and is
-    /// never taken. 0 turns it off. Default 0 (measured: on the synthetic
-    /// sequences it takes in the noise of the Kinect-class depth and lowers the
-    /// hands found in occlusion from 96% to 88% there, 76% to 71% for ToF).
-    pub grow_m: f32,
-    /// See [`OcclusionConfig::grow_m`], metres. Default 0.02.
-    pub grow_min_approach_m: f32,
     /// Extend a lost limb's carried map along its forearm (shank) axis, within this
     /// distance of the axis (about a hand's radius: the body behind a hand lies
     /// farther), toward the length the limb had when last seen whole (see
@@ -90,8 +80,6 @@ impl Default for OcclusionConfig {
             extend_radius_m: 0.04,
             recovered_secondary: false,
             affine_refine: true,
-            grow_m: 0.0,
-            grow_min_approach_m: 0.02,
             depth_weight: 0.0,
             max_bridge_m: 0.25,
         }
@@ -272,6 +260,38 @@ pub struct SegmentMaps {
     stack: Vec<u32>,
 }
 
+/// A bounding box being accumulated pixel by pixel.
+#[derive(Clone, Copy)]
+struct Bounds(usize, usize, usize, usize);
+
+impl Bounds {
+    const EMPTY: Bounds = Bounds(usize::MAX, usize::MAX, 0, 0);
+    fn of(r: Roi) -> Bounds {
+        Bounds(r.x0, r.y0, r.x1, r.y1)
+    }
+    fn add(&mut self, x: usize, y: usize) {
+        self.0 = self.0.min(x);
+        self.1 = self.1.min(y);
+        self.2 = self.2.max(x + 1);
+        self.3 = self.3.max(y + 1);
+    }
+    fn is_empty(&self) -> bool {
+        self.0 == usize::MAX
+    }
+    fn roi(&self) -> Roi {
+        if self.is_empty() {
+            Roi::default()
+        } else {
+            Roi {
+                x0: self.0,
+                y0: self.1,
+                x1: self.2,
+                y1: self.3,
+            }
+        }
+    }
+}
+
 fn grow(r: Roi, by: usize, w: usize, h: usize) -> Roi {
     if r.is_empty() {
         return r;
@@ -333,17 +353,13 @@ impl SegmentMaps {
             return;
         }
         let value = |d: f32| 1 + ((d - tau) * 1000.0).clamp(0.0, 65534.0) as u16;
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        let mut bounds = Bounds::EMPTY;
         self.stack.clear();
         self.stack.push(tip);
         m.values[tip as usize] = value(geo.dist[tip as usize]);
         while let Some(p) = self.stack.pop() {
             let p = p as usize;
-            let (x, y) = (p % w, p / w);
-            x0 = x0.min(x);
-            y0 = y0.min(y);
-            x1 = x1.max(x + 1);
-            y1 = y1.max(y + 1);
+            bounds.add(p % w, p / w);
             let ws = &graph.weights[p];
             for (k, &wt) in ws.iter().enumerate() {
                 if wt == NO_EDGE {
@@ -357,7 +373,7 @@ impl SegmentMaps {
                 }
             }
         }
-        m.bbox = Roi { x0, y0, x1, y1 };
+        m.bbox = bounds.roi();
         m.valid = true;
     }
 
@@ -397,7 +413,7 @@ impl SegmentMaps {
             return;
         }
         // Splat into tmp (all zero outside what this function touches).
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        let mut bounds = Bounds::EMPTY;
         for y in src.y0..src.y1 {
             for x in src.x0..src.x1 {
                 let i = y * w + x;
@@ -415,17 +431,14 @@ impl SegmentMaps {
                 let j = ty * w + tx;
                 let t = self.tmp[j];
                 self.tmp[j] = if t == 0 { v } else { t.min(v) };
-                x0 = x0.min(tx);
-                y0 = y0.min(ty);
-                x1 = x1.max(tx + 1);
-                y1 = y1.max(ty + 1);
+                bounds.add(tx, ty);
             }
         }
-        if x0 == usize::MAX {
+        if bounds.is_empty() {
             m.clear(w);
             return;
         }
-        let dst = grow(Roi { x0, y0, x1, y1 }, 2, w, h);
+        let dst = grow(bounds.roi(), 2, w, h);
         // Where a stretching flow left holes, look back: the source of pixel q is
         // the fixed point of p = q − disp(p) (three steps from p = q).
         for y in dst.y0..dst.y1 {
@@ -468,7 +481,7 @@ impl SegmentMaps {
         erode(&self.tmp, &mut self.tmp2, w, h, dst);
         reconstruct(&self.tmp2, &self.tmp, &mut m.values, w, h, dst);
         // Keep foreground pixels; scratch back to zero.
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        let mut bounds = Bounds::EMPTY;
         for y in dst.y0..dst.y1 {
             for x in dst.x0..dst.x1 {
                 let i = y * w + x;
@@ -477,15 +490,12 @@ impl SegmentMaps {
                 self.tmp[i] = 0;
                 self.tmp2[i] = 0;
                 if v != 0 {
-                    x0 = x0.min(x);
-                    y0 = y0.min(y);
-                    x1 = x1.max(x + 1);
-                    y1 = y1.max(y + 1);
+                    bounds.add(x, y);
                 }
             }
         }
-        if x0 != usize::MAX {
-            m.bbox = Roi { x0, y0, x1, y1 };
+        if !bounds.is_empty() {
+            m.bbox = bounds.roi();
             m.valid = true;
         }
     }
@@ -591,73 +601,6 @@ impl SegmentMaps {
                 }
             }
         }
-        added
-    }
-
-    /// Grows limb `limb`'s map from its distal half (values of at least half its
-    /// largest) across `graph`'s edges into foreground pixels that came at least
-    /// `min_approach_m` nearer the camera since `prev_depth_m` (the previous
-    /// frame's foreground depth, 0 where none), at most `steps` pixels out. Returns
-    /// the number of pixels added.
-    pub fn grow(
-        &mut self,
-        limb: usize,
-        graph: &Graph,
-        fg: &Foreground,
-        prev_depth_m: &[f32],
-        min_approach_m: f32,
-        steps: usize,
-    ) -> usize {
-        let w = self.width;
-        let split = 1 + self.max_value(limb).saturating_sub(1) / 2;
-        let m = &mut self.maps[limb];
-        let b = m.bbox;
-        self.stack.clear();
-        for y in b.y0..b.y1 {
-            for x in b.x0..b.x1 {
-                let i = y * w + x;
-                if m.values[i] >= split {
-                    self.stack.push(i as u32);
-                }
-            }
-        }
-        let mut added = 0;
-        let (mut x0, mut y0, mut x1, mut y1) = (b.x0, b.y0, b.x1, b.y1);
-        // Breadth-first rings: `stack[start..]` is the current ring.
-        let mut start = 0;
-        for _ in 0..steps {
-            let end = self.stack.len();
-            if start == end {
-                break;
-            }
-            for s in start..end {
-                let p = self.stack[s] as usize;
-                let vp = m.values[p];
-                for k in 0..8 {
-                    if graph.weights[p][k] == NO_EDGE {
-                        continue;
-                    }
-                    let q = graph.neighbour(p, k);
-                    if m.values[q] != 0 || !fg.is_fg(q) {
-                        continue;
-                    }
-                    let (zq, zp) = (fg.depth_m[q], prev_depth_m[q]);
-                    if !(zp > 0.0 && zp - zq >= min_approach_m) {
-                        continue;
-                    }
-                    m.values[q] = vp.saturating_add(1);
-                    self.stack.push(q as u32);
-                    added += 1;
-                    let (x, y) = (q % w, q / w);
-                    x0 = x0.min(x);
-                    y0 = y0.min(y);
-                    x1 = x1.max(x + 1);
-                    y1 = y1.max(y + 1);
-                }
-            }
-            start = end;
-        }
-        m.bbox = Roi { x0, y0, x1, y1 };
         added
     }
 
@@ -801,7 +744,7 @@ impl SegmentMaps {
                 }
             }
         }
-        let (mut x0, mut y0, mut x1, mut y1) = (b.x0, b.y0, b.x1, b.y1);
+        let mut bounds = Bounds::of(b);
         let mut added = 0;
         let mut s = 0;
         while s < self.stack.len() {
@@ -824,14 +767,10 @@ impl SegmentMaps {
                 m.values[q] = v.max(1);
                 self.stack.push(q as u32);
                 added += 1;
-                let (x, y) = (q % w, q / w);
-                x0 = x0.min(x);
-                y0 = y0.min(y);
-                x1 = x1.max(x + 1);
-                y1 = y1.max(y + 1);
+                bounds.add(q % w, q / w);
             }
         }
-        m.bbox = Roi { x0, y0, x1, y1 };
+        m.bbox = bounds.roi();
         added
     }
 

@@ -147,9 +147,6 @@ pub struct Tracker {
     maps: SegmentMaps,
     flow_us: u32,
     flow_frames: u64,
-    prev_depth: Vec<f32>,
-    prev_depth_valid: bool,
-    prev_depth_roi: Roi,
     /// Per limb: its region's extent beyond τ when last found, metres.
     last_extent: [f32; 4],
     /// Per limb: the longest its region has been seen beyond τ (a straight limb),
@@ -263,9 +260,6 @@ impl Tracker {
             maps: SegmentMaps::new(w, h),
             flow_us: 0,
             flow_frames: 0,
-            prev_depth: vec![0.0; n],
-            prev_depth_valid: false,
-            prev_depth_roi: Roi::default(),
             last_extent: [0.0; 4],
             full_extent: [0.0; 4],
             config,
@@ -467,8 +461,7 @@ impl Tracker {
             // The warm start only carries over between consecutive frame pairs.
             self.pyramid.mark_stale();
         }
-        // The frame's depth and gray image become the previous ones.
-        self.keep_depth();
+        // The frame's gray image becomes the previous one.
         std::mem::swap(&mut self.gray_prev, &mut self.gray_cur);
         self.gray_roi_prev = self.gray_roi_cur;
         self.source_prev = self.source_cur;
@@ -812,19 +805,6 @@ impl Tracker {
                 self.maps
                     .extend(k, &self.graph, &self.fg, full, oc.extend_radius_m);
             }
-            if oc.grow_m > 0.0 && self.prev_depth_valid {
-                let z = self.fg.centroid[2].max(0.3);
-                let px = self.proj.inv_fx.max(self.proj.inv_fy) * z;
-                let steps = (oc.grow_m / px).ceil() as usize;
-                self.maps.grow(
-                    k,
-                    &self.graph,
-                    &self.fg,
-                    &self.prev_depth,
-                    oc.grow_min_approach_m,
-                    steps,
-                );
-            }
             self.maps.cut(k, &mut self.graph, oc.root_band_m);
         }
         if oc.max_bridge_m > 0.0 {
@@ -844,23 +824,6 @@ impl Tracker {
         let _ = t2;
         self.flow_us = (t1 - t0).as_micros().min(u32::MAX as u128) as u32;
         Some((center, lab))
-    }
-
-    /// Copies the foreground depth for the next frame (only the region that can
-    /// hold any: the foreground's box now and before).
-    fn keep_depth(&mut self) {
-        let w = self.fg.width;
-        let r = self.fg.roi;
-        let old = self.prev_depth_roi;
-        for y in old.y0..old.y1 {
-            self.prev_depth[y * w + old.x0..y * w + old.x1].fill(0.0);
-        }
-        for y in r.y0..r.y1 {
-            let s = y * w + r.x0..y * w + r.x1;
-            self.prev_depth[s.clone()].copy_from_slice(&self.fg.depth_m[s]);
-        }
-        self.prev_depth_roi = r;
-        self.prev_depth_valid = !r.is_empty();
     }
 
     /// Moves limb `k`'s map by the affine motions of its distal and proximal halves,

@@ -817,11 +817,9 @@ impl Tracker {
         self.center_node = Some(c);
         geodesic_grid(&self.graph, c as usize, &mut self.heap, &mut self.map);
         let center = self.fg.points[c as usize];
-        let t2 = Instant::now();
         let lab = self.detect(tau, center, dt_s);
         // Flow, maps and cuts count as the flow stage; the second Dijkstra and
-        // detection stay in their stages' time.
-        let _ = t2;
+        // detection stay in the landmarks stage's time.
         self.flow_us = (t1 - t0).as_micros().min(u32::MAX as u128) as u32;
         Some((center, lab))
     }

@@ -932,19 +932,20 @@ mod tests {
         };
         let i0 = texture(w, h, 0.0, 0.0);
         let i1 = texture(w, h, 2.0, -1.0);
-        let mut p = FlowPyramid::new(w, h, 3);
-        p.compute(
-            &FlowConfig::default(),
-            &i0,
-            &i1,
-            Roi {
-                x0: 0,
-                y0: 0,
-                x1: w,
-                y1: h,
-            },
-        );
-        p.compute(&FlowConfig::default(), &i0, &i1, roi);
+        let full = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        // The whole image, then the region: the warm start must not leak outside.
+        let run = || {
+            let mut p = FlowPyramid::new(w, h, 3);
+            p.compute(&FlowConfig::default(), &i0, &i1, full);
+            p.compute(&FlowConfig::default(), &i0, &i1, roi);
+            p
+        };
+        let p = run();
         let f = p.field();
         for y in 0..h {
             for x in 0..w {
@@ -955,19 +956,7 @@ mod tests {
             }
         }
         let (u, v) = (f.u.clone(), f.v.clone());
-        let mut q = FlowPyramid::new(w, h, 3);
-        q.compute(
-            &FlowConfig::default(),
-            &i0,
-            &i1,
-            Roi {
-                x0: 0,
-                y0: 0,
-                x1: w,
-                y1: h,
-            },
-        );
-        q.compute(&FlowConfig::default(), &i0, &i1, roi);
+        let q = run();
         assert_eq!(u, q.field().u);
         assert_eq!(v, q.field().v);
         let inner = Roi {

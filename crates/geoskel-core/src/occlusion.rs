@@ -292,33 +292,6 @@ impl Bounds {
     }
 }
 
-fn grow(r: Roi, by: usize, w: usize, h: usize) -> Roi {
-    if r.is_empty() {
-        return r;
-    }
-    Roi {
-        x0: r.x0.saturating_sub(by),
-        y0: r.y0.saturating_sub(by),
-        x1: (r.x1 + by).min(w),
-        y1: (r.y1 + by).min(h),
-    }
-}
-
-fn union(a: Roi, b: Roi) -> Roi {
-    if a.is_empty() {
-        return b;
-    }
-    if b.is_empty() {
-        return a;
-    }
-    Roi {
-        x0: a.x0.min(b.x0),
-        y0: a.y0.min(b.y0),
-        x1: a.x1.max(b.x1),
-        y1: a.y1.max(b.y1),
-    }
-}
-
 impl SegmentMaps {
     /// Empty maps for `width × height` frames.
     pub fn new(width: usize, height: usize) -> Self {
@@ -382,9 +355,9 @@ impl SegmentMaps {
     pub fn flow_region(&self, limbs: [bool; 4], margin: usize) -> Roi {
         let mut r = Roi::default();
         for (m, _) in self.maps.iter().zip(limbs).filter(|(_, on)| *on) {
-            r = union(r, m.bbox);
+            r = r.union(&m.bbox);
         }
-        grow(r, margin, self.width, self.height)
+        r.expanded(margin, self.width, self.height)
     }
 
     /// Eq. 6 and the clean-up: moves limb `limb`'s map by `flow` (each pixel to its
@@ -438,7 +411,7 @@ impl SegmentMaps {
             m.clear(w);
             return;
         }
-        let dst = grow(bounds.roi(), 2, w, h);
+        let dst = bounds.roi().expanded(2, w, h);
         // Where a stretching flow left holes, look back: the source of pixel q is
         // the fixed point of p = q − disp(p) (three steps from p = q).
         for y in dst.y0..dst.y1 {

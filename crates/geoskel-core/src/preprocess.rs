@@ -121,6 +121,15 @@ impl Roi {
             y1: (self.y1 + r).min(h),
         }
     }
+    /// The overlap of both (empty when they do not meet).
+    pub fn intersection(&self, o: &Roi) -> Roi {
+        Roi {
+            x0: self.x0.max(o.x0),
+            y0: self.y0.max(o.y0),
+            x1: self.x1.min(o.x1),
+            y1: self.y1.min(o.y1),
+        }
+    }
     /// The smallest rectangle holding both.
     pub fn union(&self, o: &Roi) -> Roi {
         if self.is_empty() {

@@ -387,13 +387,7 @@ impl Tracker {
         if person && self.config.occlusion.enabled {
             let (w, h) = (self.fg.width, self.fg.height);
             let m = self.margin_px();
-            let r = self.fg.roi;
-            let roi = Roi {
-                x0: r.x0.saturating_sub(m),
-                y0: r.y0.saturating_sub(m),
-                x1: (r.x1 + m).min(w),
-                y1: (r.y1 + m).min(h),
-            };
+            let roi = self.fg.roi.expanded(m, w, h);
             self.source_cur = gray_into(
                 intensity,
                 &self.fg,
@@ -773,13 +767,9 @@ impl Tracker {
             return None;
         }
         let region = self.maps.flow_region(lost, self.margin_px());
-        let inter = |a: Roi, b: Roi| Roi {
-            x0: a.x0.max(b.x0),
-            y0: a.y0.max(b.y0),
-            x1: a.x1.min(b.x1),
-            y1: a.y1.min(b.y1),
-        };
-        let roi = inter(inter(region, self.gray_roi_prev), self.gray_roi_cur);
+        let roi = region
+            .intersection(&self.gray_roi_prev)
+            .intersection(&self.gray_roi_cur);
         if roi.x1 < roi.x0 + 8 || roi.y1 < roi.y0 + 8 {
             return None;
         }

@@ -546,6 +546,20 @@ pub fn affine_register(
     init: (f32, f32),
     iterations: usize,
 ) -> Option<Affine> {
+    affine_register_cost(i0, i1, width, roi, inside, init, iterations).map(|r| r.0)
+}
+
+/// [`affine_register`], also returning the final mean robust (Huber) residual, so
+/// that fits from different starts can be compared.
+pub fn affine_register_cost(
+    i0: &[f32],
+    i1: &[f32],
+    width: usize,
+    roi: Roi,
+    inside: impl Fn(usize) -> bool,
+    init: (f32, f32),
+    iterations: usize,
+) -> Option<(Affine, f64)> {
     let w = width;
     if roi.x1 < roi.x0 + 3 || roi.y1 < roi.y0 + 3 {
         return None;
@@ -674,7 +688,7 @@ pub fn affine_register(
     if !(cost < start_cost) || a.p.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    Some(a)
+    Some((a, cost))
 }
 
 /// Solves the symmetric positive definite 6×6 system `h x = g` (Cholesky).

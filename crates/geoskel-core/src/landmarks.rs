@@ -8,6 +8,9 @@ use crate::preprocess::Foreground;
 /// Most extremity candidates kept per frame (the largest ones win).
 pub const MAX_EXTREMITIES: usize = 16;
 
+/// The tip band is averaged within this distance of the farthest point, metres.
+const TIP_RADIUS_M: f32 = 0.06;
+
 /// Settings of landmark detection and labelling.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
@@ -47,6 +50,16 @@ pub struct LandmarkConfig {
     pub limb_section_radius_m: f32,
     /// The same for the chest. Default 0.15.
     pub torso_section_radius_m: f32,
+    /// Where fewer than five regions are found while tracking, a region may hold
+    /// more than one limb (forearms crossed in front of the face make one region of
+    /// both arms): every further peak of the geodesic distance inside a region that
+    /// rises at least this far above the saddle joining it to a higher one counts
+    /// as an extremity of its own (topological persistence), metres. 0 turns it
+    /// off. Default 0 (measured on the synthetic occlusion sequences at 0.1 and
+    /// 0.04: both hands found as often or less often than without, 77 vs 96% on
+    /// the 1.95 m Kinect-class hand_front; hands crossed in front of the face touch
+    /// at their tips, where the saddle between them is too shallow).
+    pub split_prominence_m: f32,
 }
 
 impl Default for LandmarkConfig {
@@ -64,6 +77,7 @@ impl Default for LandmarkConfig {
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,
             torso_section_radius_m: 0.15,
+            split_prominence_m: 0.0,
         }
     }
 }
@@ -82,6 +96,9 @@ pub struct Extremity {
     pub attach: [f32; 3],
     /// Surface area of the region, m².
     pub area_m2: f32,
+    /// The geodesic distance where the region begins: τ, or for a peak split off a
+    /// region shared with another, the saddle between them, metres.
+    pub base: f32,
 }
 
 /// The extremity candidates of one frame (fixed capacity).
@@ -109,6 +126,13 @@ pub struct ComponentScratch {
     pass: u32,
     stack: Vec<u32>,
     members: Vec<u32>,
+    /// Peak splitting: union-find parents, per-root peak and area, and a stamp of
+    /// the pixels swept so far.
+    uf: Vec<u32>,
+    peak: Vec<u32>,
+    carea: Vec<f32>,
+    swept: Vec<u32>,
+    sweep: u32,
 }
 
 impl ComponentScratch {
@@ -119,7 +143,20 @@ impl ComponentScratch {
             pass: 0,
             stack: Vec::with_capacity(n),
             members: Vec::with_capacity(n),
+            uf: vec![0; n],
+            peak: vec![0; n],
+            carea: vec![0.0; n],
+            swept: vec![0; n],
+            sweep: 0,
         }
+    }
+    fn next_sweep(&mut self) -> u32 {
+        self.sweep = self.sweep.wrapping_add(1);
+        if self.sweep == 0 {
+            self.swept.fill(0);
+            self.sweep = 1;
+        }
+        self.sweep
     }
     fn next_pass(&mut self) -> u32 {
         self.pass = self.pass.wrapping_add(1);
@@ -159,6 +196,7 @@ pub fn find_extremities(
     map: &GeodesicMap,
     tau: f32,
     inv_f: (f32, f32),
+    split: bool,
     scratch: &mut ComponentScratch,
     out: &mut Extremities,
 ) {
@@ -215,12 +253,16 @@ pub fn find_extremities(
             far_d = ifar_d;
         }
         // Tip: mean of the points within the tip band of the farthest.
+        // (Near the farthest point only: two limbs of one region can end equally far.)
+        let pf = fg.points[far as usize];
         let mut sum = [0.0f64; 3];
         let mut n = 0usize;
         for &m in &scratch.members {
             let mi = m as usize;
-            if map.dist[mi] >= far_d - config.tip_band_m && map.dist[mi] <= far_d {
-                let p = fg.points[m as usize];
+            let p = fg.points[mi];
+            let near = (p[0] - pf[0]).powi(2) + (p[1] - pf[1]).powi(2) + (p[2] - pf[2]).powi(2)
+                <= TIP_RADIUS_M * TIP_RADIUS_M;
+            if near && map.dist[mi] >= far_d - config.tip_band_m && map.dist[mi] <= far_d {
                 sum[0] += p[0] as f64;
                 sum[1] += p[1] as f64;
                 sum[2] += p[2] as f64;
@@ -233,28 +275,143 @@ pub fn find_extremities(
             (sum[2] / n as f64) as f32,
         ];
         let a = walk_to(map, far, tau);
-        let e = Extremity {
-            node: far,
-            dist: far_d,
-            pos,
-            attach: fg.points[a as usize],
-            area_m2: area,
-        };
-        if out.len < MAX_EXTREMITIES {
-            out.items[out.len] = e;
-            out.len += 1;
-        } else {
-            // Replace the smallest when a larger one comes.
-            let (mi, m) = out
-                .items
-                .iter()
-                .enumerate()
-                .min_by(|a, b| a.1.area_m2.total_cmp(&b.1.area_m2))
-                .map(|(i, e)| (i, e.area_m2))
-                .unwrap_or((0, 0.0));
-            if e.area_m2 > m {
-                out.items[mi] = e;
+        push(
+            out,
+            Extremity {
+                node: far,
+                dist: far_d,
+                pos,
+                attach: fg.points[a as usize],
+                area_m2: area,
+                base: tau,
+            },
+        );
+        if split && config.split_prominence_m > 0.0 {
+            split_peaks(config, fg, graph, map, tau, inv_f, scratch, out);
+        }
+    }
+}
+
+/// Adds `e`, or replaces the smallest candidate with it when full and `e` is larger.
+fn push(out: &mut Extremities, e: Extremity) {
+    if out.len < MAX_EXTREMITIES {
+        out.items[out.len] = e;
+        out.len += 1;
+    } else {
+        let (mi, m) = out
+            .items
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.area_m2.total_cmp(&b.1.area_m2))
+            .map(|(i, e)| (i, e.area_m2))
+            .unwrap_or((0, 0.0));
+        if e.area_m2 > m {
+            out.items[mi] = e;
+        }
+    }
+}
+
+fn find_root(uf: &mut [u32], mut x: u32) -> u32 {
+    while uf[x as usize] != x {
+        let p = uf[x as usize];
+        uf[x as usize] = uf[p as usize];
+        x = p;
+    }
+    x
+}
+
+/// The further peaks of the region in `scratch.members` (its farthest point is
+/// already an extremity): the pixels are swept from the farthest down, joined into
+/// components as they meet (union-find); when two components meet, the one with
+/// the lower peak ends there, and becomes an extremity of its own when its peak
+/// rises at least `split_prominence_m` above the meeting level (the saddle) and its
+/// area reaches `min_area_m2`.
+#[allow(clippy::too_many_arguments)]
+fn split_peaks(
+    config: &LandmarkConfig,
+    fg: &Foreground,
+    graph: &Graph,
+    map: &GeodesicMap,
+    tau: f32,
+    inv_f: (f32, f32),
+    scratch: &mut ComponentScratch,
+    out: &mut Extremities,
+) {
+    let prominence = config.split_prominence_m;
+    // The region must reach far enough beyond τ to hold two limbs.
+    scratch.members.sort_unstable_by(|&a, &b| {
+        map.dist[b as usize]
+            .total_cmp(&map.dist[a as usize])
+            .then(a.cmp(&b))
+    });
+    let sweep = scratch.next_sweep();
+    let n = scratch.members.len();
+    for idx in 0..n {
+        let u = scratch.members[idx];
+        let ui = u as usize;
+        let du = map.dist[ui];
+        scratch.swept[ui] = sweep;
+        scratch.uf[ui] = u;
+        scratch.peak[ui] = u;
+        scratch.carea[ui] = pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
+        let ws = graph.weights[ui];
+        for (k, &w) in ws.iter().enumerate() {
+            if w == NO_EDGE {
+                continue;
             }
+            let v = graph.neighbour(ui, k) as u32;
+            if scratch.swept[v as usize] != sweep {
+                continue;
+            }
+            let ru = find_root(&mut scratch.uf, u);
+            let rv = find_root(&mut scratch.uf, v);
+            if ru == rv {
+                continue;
+            }
+            let (pu, pv) = (scratch.peak[ru as usize], scratch.peak[rv as usize]);
+            let (du_p, dv_p) = (map.dist[pu as usize], map.dist[pv as usize]);
+            // The older component (higher peak; ties: lower index) survives.
+            let u_older = du_p > dv_p || (du_p == dv_p && pu < pv);
+            let (old, young) = if u_older { (ru, rv) } else { (rv, ru) };
+            let yp = scratch.peak[young as usize];
+            let yd = map.dist[yp as usize];
+            if yd - du >= prominence && scratch.carea[young as usize] >= config.min_area_m2 {
+                // Tip: mean of the young component's points in the tip band.
+                let mut sum = [0.0f64; 3];
+                let mut cnt = 0usize;
+                for j in 0..idx {
+                    let m = scratch.members[j];
+                    if map.dist[m as usize] < yd - config.tip_band_m {
+                        break;
+                    }
+                    if find_root(&mut scratch.uf, m) == young {
+                        let p = fg.points[m as usize];
+                        sum[0] += p[0] as f64;
+                        sum[1] += p[1] as f64;
+                        sum[2] += p[2] as f64;
+                        cnt += 1;
+                    }
+                }
+                let c = cnt.max(1) as f64;
+                let a = walk_to(map, yp, tau);
+                push(
+                    out,
+                    Extremity {
+                        node: yp,
+                        dist: yd,
+                        pos: [
+                            (sum[0] / c) as f32,
+                            (sum[1] / c) as f32,
+                            (sum[2] / c) as f32,
+                        ],
+                        attach: fg.points[a as usize],
+                        area_m2: scratch.carea[young as usize],
+                        base: du,
+                    },
+                );
+            }
+            scratch.uf[young as usize] = old;
+            scratch.carea[old as usize] += scratch.carea[young as usize];
         }
     }
 }
@@ -322,6 +479,42 @@ pub struct LabelTracks {
     pub offset: [[f32; 3]; 5],
     /// Frames since last seen (0 = seen in the last frame).
     pub age: [u32; 5],
+    /// Motion of the offset per frame, smoothed over the frames it was seen in a
+    /// row (zero after a gap).
+    pub vel: [[f32; 3]; 5],
+}
+
+impl LabelTracks {
+    /// Label `l` seen at `offset` from the centre (`fresh`: by detection, else
+    /// carried by the flow).
+    pub fn update(&mut self, l: usize, offset: [f32; 3], fresh: bool) {
+        let consecutive = self.age[l] == 0 || !fresh;
+        let d = sub(offset, self.offset[l]);
+        self.vel[l] = if consecutive {
+            std::array::from_fn(|i| 0.5 * self.vel[l][i] + 0.5 * d[i])
+        } else {
+            [0.0; 3]
+        };
+        self.offset[l] = offset;
+        self.age[l] = if fresh {
+            0
+        } else {
+            self.age[l].saturating_add(1)
+        };
+    }
+
+    /// Label `l` not seen this frame.
+    pub fn miss(&mut self, l: usize) {
+        self.age[l] = self.age[l].saturating_add(1);
+        self.vel[l] = [0.0; 3];
+    }
+
+    /// Where label `l` is expected, relative to the centre: its last offset moved
+    /// on by its motion.
+    pub fn predicted(&self, l: usize) -> [f32; 3] {
+        let v = self.vel[l];
+        std::array::from_fn(|i| self.offset[l][i] + v[i])
+    }
 }
 
 impl LabelTracks {
@@ -380,11 +573,8 @@ pub fn assign_labels(
     let mut cost = [[f32::INFINITY; 10]; 5];
     let mut gate = [0.0f32; 5];
     for l in 0..5 {
-        let pred = [
-            center[0] + tracks.offset[l][0],
-            center[1] + tracks.offset[l][1],
-            center[2] + tracks.offset[l][2],
-        ];
+        let o = tracks.predicted(l);
+        let pred = [center[0] + o[0], center[1] + o[1], center[2] + o[2]];
         let g = (config.gate_m + config.gate_speed_m_per_s * dt_s * (1.0 + tracks.age[l] as f32))
             .min(config.gate_max_m);
         gate[l] = g;
@@ -439,17 +629,7 @@ pub fn assign_labels(
             }
         }
         cur[l] = None;
-        dfs(
-            l + 1,
-            used,
-            acc + gate[l],
-            n,
-            cost,
-            gate,
-            cur,
-            best,
-            best_cost,
-        );
+        dfs(l + 1, used, acc + 1.0, n, cost, gate, cur, best, best_cost);
     }
     dfs(
         0,
@@ -463,4 +643,125 @@ pub fn assign_labels(
         &mut best_cost,
     );
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geodesic::{geodesic_grid, RadixHeap};
+    use crate::graph::{build_graph, GraphConfig};
+    use crate::preprocess::Roi;
+
+    /// A flat "Y" at 2 m: a stem (columns 18..24, rows 20..40) under a bar (rows
+    /// 16..20, columns 4..38) with a prong up from each end (columns 4..10 and
+    /// 32..38, rows 2..16); geodesic distances from the stem's foot.
+    fn fork() -> (Foreground, Graph, GeodesicMap) {
+        let (w, h) = (42usize, 42usize);
+        let f = 300.0f32;
+        let mut fg = Foreground::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                let stem = (18..24).contains(&x) && (20..40).contains(&y);
+                let bar = (4..38).contains(&x) && (16..20).contains(&y);
+                let prong = ((4..10).contains(&x) || (32..38).contains(&x)) && (2..16).contains(&y);
+                if stem || bar || prong {
+                    let i = y * w + x;
+                    let z = 2.0;
+                    fg.depth_m[i] = z;
+                    fg.points[i] = [(x as f32 - 20.5) * z / f, (y as f32 - 20.5) * z / f, z];
+                    fg.count += 1;
+                }
+            }
+        }
+        fg.roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let mut g = Graph::new(w, h);
+        build_graph(&GraphConfig::default(), &fg, 1.0 / f, &mut g);
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        geodesic_grid(&g, 38 * w + 20, &mut heap, &mut map);
+        (fg, g, map)
+    }
+
+    fn extremities(split: bool, prominence: f32) -> (Extremities, f32, f32) {
+        let (fg, g, map) = fork();
+        let w = fg.width;
+        let tau = map.dist[24 * w + 20];
+        let saddle = map.dist[17 * w + 20];
+        let config = LandmarkConfig {
+            split_prominence_m: prominence,
+            min_area_m2: 0.0005,
+            ..LandmarkConfig::default()
+        };
+        let mut scratch = ComponentScratch::new(w * fg.height);
+        let mut out = Extremities::default();
+        let inv = 1.0 / 300.0;
+        find_extremities(
+            &config,
+            &fg,
+            &g,
+            &map,
+            tau,
+            (inv, inv),
+            split,
+            &mut scratch,
+            &mut out,
+        );
+        (out, tau, saddle)
+    }
+
+    #[test]
+    fn one_region_holding_two_limbs_splits_at_its_saddle() {
+        // Without splitting, the fork beyond τ is one region: one extremity.
+        let (one, tau, saddle) = extremities(false, 0.1);
+        assert_eq!(one.len, 1);
+        assert_eq!(one.items[0].base, tau);
+        // Split: both prong tips, the second based at the saddle between them.
+        let (two, _, _) = extremities(true, 0.1);
+        assert_eq!(two.len, 2, "{:?}", two.as_slice());
+        let w = 42;
+        let mut cols: Vec<usize> = two.as_slice().iter().map(|e| e.node as usize % w).collect();
+        cols.sort();
+        assert!(
+            (4..10).contains(&cols[0]) && (32..38).contains(&cols[1]),
+            "{cols:?}"
+        );
+        for e in two.as_slice() {
+            assert!(e.node as usize / w <= 3, "tip row {}", e.node as usize / w);
+            // The tip point is its own prong's, not the mean of both.
+            assert!(e.pos[0].abs() > 0.08, "{:?}", e.pos);
+        }
+        let young = two.items[1];
+        assert!(
+            (young.base - saddle).abs() < 0.02,
+            "base {} saddle {saddle}",
+            young.base
+        );
+        assert!(young.area_m2 > 0.0 && young.area_m2 < two.items[0].area_m2 + 1.0);
+        // A prominence above the prongs' keeps the region whole.
+        let (high, _, _) = extremities(true, 0.5);
+        assert_eq!(high.len, 1);
+    }
+
+    #[test]
+    fn label_tracks_predict_from_their_motion_and_forget_it_after_a_gap() {
+        let mut t = LabelTracks::start([0.0; 3], [[0.0, -0.8, 0.0]; 5]);
+        t.update(1, [0.30, 0.0, 0.0], true);
+        t.update(1, [0.26, 0.0, 0.0], true);
+        // Smoothed motion: 0.5 × (0.5 × 0.3 + 0.5 × −0.04) ... a step toward −x.
+        let v = t.vel[1][0];
+        assert!((v - (0.5 * (0.5 * 0.30) + 0.5 * -0.04)).abs() < 1e-6, "{v}");
+        assert!((t.predicted(1)[0] - (0.26 + v)).abs() < 1e-6);
+        t.miss(1);
+        assert_eq!(t.vel[1], [0.0; 3]);
+        assert_eq!(t.predicted(1), [0.26, 0.0, 0.0]);
+        // Seen again after the gap: no motion from across the gap.
+        t.update(1, [0.10, 0.0, 0.0], true);
+        assert_eq!(t.vel[1], [0.0; 3]);
+        assert_eq!(t.age[1], 0);
+    }
 }

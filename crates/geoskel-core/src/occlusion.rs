@@ -67,6 +67,12 @@ pub struct OcclusionConfig {
     /// Longest bridge across a cut limb, joining the body it hides (see
     /// [`SegmentMaps::bridge`]), metres. 0 turns bridging off. Default 0.25.
     pub max_bridge_m: f32,
+    /// Where a lost limb is not found again after the cut, report the distal end
+    /// of its carried map (the mean of its foreground points within
+    /// `carry_tip_band_m` of the map's largest value) as the landmark: the flow
+    /// tracks the hand through frames where the graph cannot part it from the
+    /// body. 0 turns it off. Default 0.02.
+    pub carry_tip_band_m: f32,
 }
 
 impl Default for OcclusionConfig {
@@ -82,6 +88,7 @@ impl Default for OcclusionConfig {
             affine_refine: true,
             depth_weight: 0.0,
             max_bridge_m: 0.25,
+            carry_tip_band_m: 0.02,
         }
     }
 }
@@ -760,6 +767,58 @@ impl SegmentMaps {
         v
     }
 
+    /// The distal end of limb `limb`'s map: the mean of its foreground points whose
+    /// value lies within `band_mm` of the map's largest, with the pixel nearest that
+    /// mean, or `None` for an empty map.
+    pub fn tip(&self, limb: usize, fg: &Foreground, band_mm: u16) -> Option<(u32, [f32; 3])> {
+        let m = &self.maps[limb];
+        let top = self.max_value(limb);
+        if top == 0 {
+            return None;
+        }
+        let lo = top.saturating_sub(band_mm).max(1);
+        let b = m.bbox;
+        let w = self.width;
+        let mut s = [0.0f64; 3];
+        let mut n = 0usize;
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= lo && fg.is_fg(i) {
+                    let p = fg.points[i];
+                    s[0] += p[0] as f64;
+                    s[1] += p[1] as f64;
+                    s[2] += p[2] as f64;
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            return None;
+        }
+        let mean = [
+            (s[0] / n as f64) as f32,
+            (s[1] / n as f64) as f32,
+            (s[2] / n as f64) as f32,
+        ];
+        let mut best = (f32::INFINITY, 0u32);
+        for y in b.y0..b.y1 {
+            for x in b.x0..b.x1 {
+                let i = y * w + x;
+                if m.values[i] >= lo && fg.is_fg(i) {
+                    let p = fg.points[i];
+                    let d = (p[0] - mean[0]).powi(2)
+                        + (p[1] - mean[1]).powi(2)
+                        + (p[2] - mean[2]).powi(2);
+                    if d < best.0 {
+                        best = (d, i as u32);
+                    }
+                }
+            }
+        }
+        Some((best.1, mean))
+    }
+
     /// True when pixel `i` lies in the map of one of `limbs`.
     pub fn covers(&self, limbs: [bool; 4], i: usize) -> bool {
         self.maps
@@ -1038,6 +1097,36 @@ mod tests {
             m.valid = true;
         }
         (fg, g, maps, proj)
+    }
+
+    #[test]
+    fn tip_is_the_distal_band_of_the_map() {
+        let (fg, _, maps, _) = scene();
+        let w = fg.width;
+        // Values 1 + 20 mm per row: a 20 mm band holds rows 16 and 17.
+        let (node, p) = maps.tip(0, &fg, 20).expect("a map");
+        let (x, y) = (node as usize % w, node as usize / w);
+        assert!((12..16).contains(&x) && (16..18).contains(&y), "({x}, {y})");
+        let mut mean = [0.0f32; 3];
+        for y in 16..18 {
+            for x in 12..16 {
+                let q = fg.points[y * w + x];
+                for c in 0..3 {
+                    mean[c] += q[c] / 8.0;
+                }
+            }
+        }
+        for c in 0..3 {
+            assert!((p[c] - mean[c]).abs() < 1e-5, "{p:?} vs {mean:?}");
+        }
+        // Map pixels off the foreground do not count; an empty map has no tip.
+        let mut fg2 = fg.clone();
+        for x in 12..16 {
+            fg2.depth_m[17 * w + x] = 0.0;
+        }
+        let (_, p2) = maps.tip(0, &fg2, 20).unwrap();
+        assert!((p2[1] - fg.points[16 * w + 13][1]).abs() < 1e-5);
+        assert!(maps.tip(1, &fg, 20).is_none());
     }
 
     #[test]

@@ -152,6 +152,12 @@ pub struct Tracker {
     /// Per limb: the longest its region has been seen beyond τ (a straight limb),
     /// metres; 0 before it has been seen.
     full_extent: [f32; 4],
+    /// Per limb: the image position of its tip in the last frame it was found or
+    /// carried, pixels.
+    tip_px: [Option<[f32; 2]>; 4],
+    /// Per limb: the tip's image motion over the last frame pair, pixels per frame
+    /// (the start of the next registration where the flow's own estimate is off).
+    tip_motion: [[f32; 2]; 4],
 }
 
 impl Tracker {
@@ -261,6 +267,8 @@ impl Tracker {
             flow_us: 0,
             flow_frames: 0,
             last_extent: [0.0; 4],
+            tip_px: [None; 4],
+            tip_motion: [[0.0; 2]; 4],
             full_extent: [0.0; 4],
             config,
             camera,
@@ -328,6 +336,7 @@ impl Tracker {
         self.weak_since_s = 0.0;
         self.last_stamp = None;
         self.maps.clear_all();
+        self.tip_px = [None; 4];
         self.source_prev = FlowSource::None;
         self.pyramid.mark_stale();
     }
@@ -450,6 +459,7 @@ impl Tracker {
         let t5 = Instant::now();
         if self.state != TrackState::Tracking {
             self.maps.clear_all();
+            self.tip_px = [None; 4];
         }
         if self.flow_frames == flows_before {
             // The warm start only carries over between consecutive frame pairs.
@@ -509,6 +519,12 @@ impl Tracker {
     }
 
     fn extremities_at(&mut self, tau: f32) {
+        self.extremities_split(tau, false);
+    }
+
+    /// [`Tracker::extremities_at`], splitting regions that hold several peaks when
+    /// `split` is set.
+    fn extremities_split(&mut self, tau: f32, split: bool) {
         let inv = (self.proj.inv_fx, self.proj.inv_fy);
         find_extremities(
             &self.config.landmarks,
@@ -517,6 +533,7 @@ impl Tracker {
             &self.map,
             tau,
             inv,
+            split,
             &mut self.comps,
             &mut self.ext,
         );
@@ -612,7 +629,7 @@ impl Tracker {
         let ratio = self.config.occlusion.shrink_ratio;
         let suspect: [bool; 4] = std::array::from_fn(|k| match lab[k + 1] {
             Some(d) => {
-                let e = self.ext.items[d].dist - self.ext.tau;
+                let e = self.ext.items[d].dist - self.ext.items[d].base;
                 self.maps.maps[k].valid && e < ratio * self.last_extent[k]
             }
             None => false,
@@ -621,6 +638,7 @@ impl Tracker {
             (lab[k + 1].is_none() && self.maps.maps[k].valid) || suspect[k]
         });
         let mut recovered = [false; 4];
+        let mut carried: [Option<(u32, [f32; 3])>; 4] = [None; 4];
         if self.config.occlusion.enabled && lost.iter().any(|&l| l) {
             let first = self.ext;
             let first_lab = lab;
@@ -663,6 +681,15 @@ impl Tracker {
                 for k in 0..4 {
                     recovered[k] = lost[k] && lab[k + 1].is_some();
                 }
+                // Lost limbs not found again: the carried map's distal end.
+                let band = (self.config.occlusion.carry_tip_band_m * 1000.0) as u16;
+                if band > 0 {
+                    for k in 0..4 {
+                        if lost[k] && lab[k + 1].is_none() && self.maps.maps[k].valid {
+                            carried[k] = self.maps.tip(k, &self.fg, band);
+                        }
+                    }
+                }
                 center = c;
                 out.landmarks[Landmark::Center as usize] = Some(c);
             }
@@ -672,12 +699,11 @@ impl Tracker {
             match lab[k + 1] {
                 Some(d) => {
                     let e = self.ext.items[d];
-                    self.last_extent[k] = e.dist - self.ext.tau;
+                    self.last_extent[k] = e.dist - e.base;
                     if !recovered[k] {
                         self.full_extent[k] = self.full_extent[k].max(self.last_extent[k]);
                     }
-                    self.maps
-                        .build(k, &self.graph, &self.map, e.node, self.ext.tau);
+                    self.maps.build(k, &self.graph, &self.map, e.node, e.base);
                 }
                 None => {
                     let mm = &mut self.maps.maps[k];
@@ -689,17 +715,37 @@ impl Tracker {
                 }
             }
         }
+        // The tips' image motion, for the next registration's start.
+        let w = self.fg.width;
+        for k in 0..4 {
+            let node = match (lab[k + 1], carried[k]) {
+                (Some(d), _) => Some(self.ext.items[d].node),
+                (None, Some((n, _))) => Some(n),
+                _ => None,
+            };
+            let px = node.map(|n| [(n as usize % w) as f32, (n as usize / w) as f32]);
+            self.tip_motion[k] = match (px, self.tip_px[k]) {
+                (Some(a), Some(b)) => [a[0] - b[0], a[1] - b[1]],
+                _ => [0.0; 2],
+            };
+            self.tip_px[k] = px;
+        }
         let mut found = 0;
         for l in 0..5 {
             match lab[l] {
                 Some(d) => {
                     let p = self.ext.items[d].pos;
-                    self.tracks.offset[l] = sub(p, center);
-                    self.tracks.age[l] = 0;
+                    self.tracks.update(l, sub(p, center), true);
                     out.landmarks[PRIMARY[l] as usize] = Some(p);
                     found += 1;
                 }
-                None => self.tracks.age[l] = self.tracks.age[l].saturating_add(1),
+                None => match (l, l.checked_sub(1).and_then(|k| carried[k])) {
+                    (1.., Some((_, p))) => {
+                        self.tracks.update(l, sub(p, center), false);
+                        out.landmarks[PRIMARY[l] as usize] = Some(p);
+                    }
+                    _ => self.tracks.miss(l),
+                },
             }
         }
         if found < 2 {
@@ -734,6 +780,14 @@ impl Tracker {
         if self.ext.len < 5 {
             let first = self.ext;
             let mut best = self.ext;
+            // Regions holding two limbs split at their saddles ...
+            if self.config.landmarks.split_prominence_m > 0.0 {
+                self.extremities_split(tau, true);
+                if self.ext.len > best.len {
+                    best = self.ext;
+                }
+            }
+            // ... or limbs parted by a larger τ.
             for f in RETRY_TAU_FACTORS {
                 self.extremities_at(tau * f);
                 if self.ext.len > best.len {
@@ -766,7 +820,12 @@ impl Tracker {
         if self.source_prev == FlowSource::None || self.source_prev != self.source_cur {
             return None;
         }
-        let region = self.maps.flow_region(lost, self.margin_px());
+        let reach = (0..4)
+            .filter(|&k| lost[k])
+            .map(|k| self.tip_motion[k][0].abs().max(self.tip_motion[k][1].abs()))
+            .fold(0.0f32, f32::max);
+        let margin = self.margin_px() + (1.5 * reach).min(self.fg.width as f32 / 4.0) as usize;
+        let region = self.maps.flow_region(lost, margin);
         let roi = region
             .intersection(&self.gray_roi_prev)
             .intersection(&self.gray_roi_cur);
@@ -845,8 +904,23 @@ impl Tracker {
             if n == 0 {
                 continue;
             }
-            let init = ((su / n as f64) as f32, (sv / n as f64) as f32);
-            *fit = crate::flow::affine_register(i0, i1, w, roi, inside, init, 15);
+            let mean = ((su / n as f64) as f32, (sv / n as f64) as f32);
+            // From the flow's mean, and from the tip's last motion (fast limbs move
+            // farther than the pyramid reaches); the better fit wins.
+            let mv = self.tip_motion[k];
+            let mut best: Option<(crate::flow::Affine, f64)> = None;
+            for init in [mean, (mv[0], mv[1])] {
+                if best.is_some() && (init.0 - mean.0).abs() + (init.1 - mean.1).abs() < 1.0 {
+                    continue;
+                }
+                let r = crate::flow::affine_register_cost(i0, i1, w, roi, inside, init, 15);
+                if let Some(r) = r {
+                    if best.map(|b| r.1 < b.1).unwrap_or(true) {
+                        best = Some(r);
+                    }
+                }
+            }
+            *fit = best.map(|b| b.0);
         }
         self.maps.propagate_with(k, &self.fg, |x, y, i, v| {
             let part = if v >= split { 0 } else { 1 };

@@ -571,13 +571,11 @@ pub fn assign_labels(
 ) -> [Option<usize>; 5] {
     let n = ext.len.min(10);
     let mut cost = [[f32::INFINITY; 10]; 5];
-    let mut gate = [0.0f32; 5];
     for l in 0..5 {
         let o = tracks.predicted(l);
         let pred = [center[0] + o[0], center[1] + o[1], center[2] + o[2]];
         let g = (config.gate_m + config.gate_speed_m_per_s * dt_s * (1.0 + tracks.age[l] as f32))
             .min(config.gate_max_m);
-        gate[l] = g;
         for d in 0..n {
             let e = &ext.items[d];
             let c = norm(sub(e.pos, pred));
@@ -599,7 +597,6 @@ pub fn assign_labels(
         acc: f32,
         n: usize,
         cost: &[[f32; 10]; 5],
-        gate: &[f32; 5],
         cur: &mut [Option<usize>; 5],
         best: &mut [Option<usize>; 5],
         best_cost: &mut f32,
@@ -621,7 +618,6 @@ pub fn assign_labels(
                     acc + cost[l][d],
                     n,
                     cost,
-                    gate,
                     cur,
                     best,
                     best_cost,
@@ -629,19 +625,9 @@ pub fn assign_labels(
             }
         }
         cur[l] = None;
-        dfs(l + 1, used, acc + 1.0, n, cost, gate, cur, best, best_cost);
+        dfs(l + 1, used, acc + 1.0, n, cost, cur, best, best_cost);
     }
-    dfs(
-        0,
-        0,
-        0.0,
-        n,
-        &cost,
-        &gate,
-        &mut cur,
-        &mut best,
-        &mut best_cost,
-    );
+    dfs(0, 0, 0.0, n, &cost, &mut cur, &mut best, &mut best_cost);
     best
 }
 

@@ -69,3 +69,31 @@ fn occlusion_stage_is_deterministic() {
         assert!(p == q, "frame {}: {p:?}\n vs {q:?}", p.frame);
     }
 }
+
+/// Fists punching toward the camera at 10 fps: the guard hand at the chin never parts
+/// from the head as a region of its own, and the carried map's tip is what finds it.
+/// Both hands in the occluded frames, with the carried tips and without them.
+#[test]
+fn carried_tips_find_both_fists_of_a_punch() {
+    let scene = Scene::new(
+        CameraProfile::TimeOfFlight,
+        BodyShape::AVERAGE,
+        Motion::Punch,
+    );
+    let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
+    let with = geoskel_tests::track_frames(&scene, &rendered, config(true));
+    let mut no_tips = config(true);
+    no_tips.occlusion.carry_tip_band_m = 0.0;
+    let without = geoskel_tests::track_frames(&scene, &rendered, no_tips);
+    let (a, b) = (
+        with.eval.occlusion.both_hands_rate(),
+        without.eval.occlusion.both_hands_rate(),
+    );
+    println!(
+        "punch, ToF, 1.75 m: both hands {:.1}% with carried tips, {:.1}% without",
+        100.0 * a,
+        100.0 * b
+    );
+    assert!(with.eval.occlusion.frames > 30);
+    assert!(a >= 0.7 && a >= b + 0.4, "with {a:.3}, without {b:.3}");
+}

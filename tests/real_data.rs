@@ -1,7 +1,7 @@
 //! The real Kinect recordings of ../shared/data (UTD-MHAD): every frame gives a pose
-//! with a truthful state, no error, no panic. They do not start in a T-pose, so the
-//! tracker stays `calibrating` (a later issue initialises from any upright pose); the
-//! body centre must still be found in every frame with a person.
+//! with a truthful state, no error, no panic. They do not start in a T-pose (the
+//! people stand with their arms down): the tracker starts from the upright pose; the
+//! body centre must be found in every frame with a person.
 
 use geoskel_core::io::{Frame, Recording};
 use geoskel_core::{Landmark, Pose, TrackState, Tracker, TrackerConfig};
@@ -34,6 +34,7 @@ fn every_real_recording_tracks_without_error() {
         dirs.len()
     );
     let mut frames_total = 0;
+    let mut tracked = 0;
     for dir in &dirs {
         let rec = Recording::open(dir).unwrap();
         let mut tracker =
@@ -60,6 +61,10 @@ fn every_real_recording_tracks_without_error() {
             }
             if pose.state != TrackState::Tracking {
                 assert!(pose.joints.is_none());
+            } else {
+                tracked += 1;
+                let j = pose.joints.expect("a tracking pose has joints");
+                assert!(j.iter().flatten().all(|v| v.is_finite()));
             }
             with_center += pose.landmark(Landmark::Center).is_some() as usize;
         }
@@ -72,4 +77,12 @@ fn every_real_recording_tracks_without_error() {
         frames_total += rec.len();
     }
     assert!(frames_total > 2000);
+    // Started upright, without a T-pose (measured: 87.4% of 2,282 frames; the rest
+    // is the 0.3 s hold at the start of each recording).
+    let rate = tracked as f64 / frames_total as f64;
+    println!(
+        "tracked {tracked} of {frames_total} frames ({:.1}%)",
+        100.0 * rate
+    );
+    assert!(rate > 0.8, "tracked only {:.1}%", 100.0 * rate);
 }

@@ -37,6 +37,15 @@ pub struct CalibrationConfig {
     /// the visible top of the head lies ~1% below the crown, the toe tips ~2% above the
     /// floor and 12% in front of the ankles).
     pub tpose_extent_fraction: f32,
+    /// Start from any upright pose facing the camera (head up, feet down, arms
+    /// anywhere) when no T-pose is seen. Default true.
+    pub upright: bool,
+    /// τ of a person initialised upright, as a fraction of the measured height
+    /// (the T-pose calibration gives 0.36–0.41 on the synthetic bodies). Default 0.39.
+    pub upright_tau_fraction: f32,
+    /// Arm span as a fraction of height, where the span cannot be measured
+    /// (anthropometry: 1.0–1.06). Default 1.03.
+    pub span_per_height: f32,
 }
 
 impl Default for CalibrationConfig {
@@ -54,6 +63,9 @@ impl Default for CalibrationConfig {
             shank_fraction: 0.36,
             spine_height_fraction: 0.674,
             tpose_extent_fraction: 0.98,
+            upright: true,
+            upright_tau_fraction: 0.39,
+            span_per_height: 1.03,
         }
     }
 }
@@ -142,6 +154,88 @@ pub fn tpose_labels(
     let ok_feet =
         e[lf].pos[1] > c[1] + 0.4 && e[rf].pos[1] > c[1] + 0.4 && e[lf].pos[0] > e[rf].pos[0];
     (ok_head && ok_hands && ok_feet).then_some([head, lh, rh, lf, rf])
+}
+
+/// Labels the extremities of an upright person facing the camera, if they show one:
+/// a head above the centre and near its vertical, and a foot well below it (two
+/// where the legs are apart, left and right); hands, where regions of their own, at the sides below the head
+/// (the most lateral on each side). Returns indices in label order (head, left hand,
+/// right hand, left foot, right foot); hands and one foot may be missing.
+pub fn upright_labels(ext: &Extremities, center: [f32; 3]) -> Option<[Option<usize>; 5]> {
+    let e: &[Extremity] = ext.as_slice();
+    let c = center;
+    let mut head: Option<usize> = None;
+    for (i, x) in e.iter().enumerate() {
+        let p = x.pos;
+        if p[1] < c[1] - 0.2
+            && (p[0] - c[0]).abs() < 0.2
+            && head.map(|h| p[1] < e[h].pos[1]).unwrap_or(true)
+        {
+            head = Some(i);
+        }
+    }
+    let head = head?;
+    // The two lowest well below the centre.
+    let (mut f1, mut f2): (Option<usize>, Option<usize>) = (None, None);
+    for (i, x) in e.iter().enumerate() {
+        if x.pos[1] <= c[1] + 0.4 {
+            continue;
+        }
+        match (f1, f2) {
+            (None, _) => f1 = Some(i),
+            (Some(a), _) if x.pos[1] > e[a].pos[1] => {
+                f2 = f1;
+                f1 = Some(i);
+            }
+            (Some(_), None) => f2 = Some(i),
+            (Some(_), Some(b)) if x.pos[1] > e[b].pos[1] => f2 = Some(i),
+            _ => {}
+        }
+    }
+    let f1 = f1?;
+    // Legs together (one region down to the feet) leave one foot, by its side.
+    let (lf, rf) = match f2 {
+        Some(f2) if (e[f1].pos[0] - e[f2].pos[0]).abs() >= 0.05 => {
+            if e[f1].pos[0] > e[f2].pos[0] {
+                (Some(f1), Some(f2))
+            } else {
+                (Some(f2), Some(f1))
+            }
+        }
+        _ if e[f1].pos[0] > c[0] => (Some(f1), None),
+        _ => (None, Some(f1)),
+    };
+    let hp = e[head].pos;
+    let (mut lh, mut rh): (Option<usize>, Option<usize>) = (None, None);
+    for (i, x) in e.iter().enumerate() {
+        if i == head || Some(i) == lf || Some(i) == rf {
+            continue;
+        }
+        let p = x.pos;
+        if p[1] < hp[1] + 0.1 {
+            continue;
+        }
+        let dx = p[0] - c[0];
+        if dx > 0.1 && lh.map(|h| dx > e[h].pos[0] - c[0]).unwrap_or(true) {
+            lh = Some(i);
+        } else if dx < -0.1 && rh.map(|h| dx < e[h].pos[0] - c[0]).unwrap_or(true) {
+            rh = Some(i);
+        }
+    }
+    Some([Some(head), lh, rh, lf, rf])
+}
+
+/// The person's measures from upright observations (no T-pose): height as in the
+/// T-pose, the arm span from the height, τ a fixed fraction of the height.
+pub fn measure_upright(config: &CalibrationConfig, obs: &[TPoseObservation]) -> BodyMeasures {
+    let mut m = measure(config, obs);
+    let height = m.height_m;
+    let span = config.span_per_height * height;
+    let arm = (0.5 * span - config.shoulder_half_width_fraction * height).max(0.1);
+    m.span_m = span;
+    m.hand_to_elbow_m = config.forearm_fraction * arm;
+    m.tau_m = config.upright_tau_fraction * height;
+    m
 }
 
 /// Median of a small slice (sorted in place).

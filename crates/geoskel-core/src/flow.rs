@@ -583,7 +583,12 @@ pub fn affine_register_cost(
         p: [init.0, 0.0, 0.0, init.1, 0.0, 0.0],
         c,
     };
-    let (xmax, ymax) = ((roi.x1 - 2) as f32, (roi.y1 - 2) as f32);
+    // Warped positions stay where the image and its central differences (±1 px)
+    // can be sampled bilinearly: x + 1 ≤ x1 − 2.
+    if roi.x1 < roi.x0 + 5 || roi.y1 < roi.y0 + 5 {
+        return None;
+    }
+    let (xmax, ymax) = ((roi.x1 - 3) as f32, (roi.y1 - 3) as f32);
     let (xmin, ymin) = ((roi.x0 + 1) as f32, (roi.y0 + 1) as f32);
     let sample = |img: &[f32], sx: f32, sy: f32| -> f32 {
         let (fx, fy) = (sx.floor(), sy.floor());
@@ -1018,5 +1023,33 @@ mod tests {
         let (ex, ey) = a.displacement(cx, cy);
         println!("affine {:?}", a.p);
         assert!((ex - dx).abs() < 0.1 && (ey - dy).abs() < 0.1, "{ex} {ey}");
+    }
+
+    /// Regression (a real recording): a region at the image's bottom-right corner,
+    /// moving out of it, the region being the whole image: the warped samples and
+    /// their central differences stay inside the images.
+    #[test]
+    fn affine_registration_at_the_image_corner_stays_inside() {
+        let (w, h) = (40, 30);
+        let i0 = texture(w, h, 0.0, 0.0);
+        let i1 = texture(w, h, 1.7, 1.3);
+        let roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let inside = |i: usize| i % w >= w - 12 && i / w >= h - 10;
+        for init in [(0.0, 0.0), (3.0, 3.0), (-3.0, 8.0), (50.0, 50.0)] {
+            let _ = affine_register(&i0, &i1, w, roi, inside, init, 10);
+        }
+        // Too small a region is refused, not sampled.
+        let tiny = Roi {
+            x0: 0,
+            y0: 0,
+            x1: 4,
+            y1: 4,
+        };
+        assert!(affine_register(&i0, &i1, w, tiny, |_| true, (0.0, 0.0), 5).is_none());
     }
 }

@@ -24,6 +24,9 @@ use crate::skeleton::SkeletonModel;
 /// τ multipliers tried when the person's τ leaves limbs joined.
 const RETRY_TAU_FACTORS: [f32; 2] = [1.12, 1.25];
 
+/// Shoulder rotation of the arms-down start, radians (arms about 15° from the body).
+const ARMS_DOWN_RAD: f64 = 1.3;
+
 /// Every setting of the tracker, one struct per stage.
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
@@ -126,6 +129,15 @@ pub struct Tracker {
     center_node: Option<u32>,
     obs: [TPoseObservation; MAX_CALIBRATION_FRAMES],
     obs_len: usize,
+    /// Upright (not T-pose) observations, for a start without a T-pose.
+    up_obs: [TPoseObservation; MAX_CALIBRATION_FRAMES],
+    up_len: usize,
+    /// The next fit starts with the arms down (an upright start) instead of the
+    /// T-pose.
+    arms_down_start: bool,
+    /// Degrees of freedom of the shoulders' rotation about the camera axis (left,
+    /// right), for the arms-down start.
+    shoulder_z_dofs: [Option<(usize, f64)>; 2],
     measures: Option<BodyMeasures>,
     tracks: LabelTracks,
     weak_since_s: f32,
@@ -192,6 +204,36 @@ impl Tracker {
                 got: model.dofs() as f64,
             });
         }
+        // Per arm, the shoulder rotation (and its sign) that lowers the hand most:
+        // the arms-down start of an upright initialisation.
+        let shoulder_z_dofs: [Option<(usize, f64)>; 2] = {
+            let mut k = model.kinematics();
+            let mut q = vec![0.0; model.dofs()];
+            std::array::from_fn(|side| {
+                let (name, hand, shoulder) = if side == 0 {
+                    ("left_shoulder", joint::LEFT_HAND, joint::LEFT_SHOULDER)
+                } else {
+                    ("right_shoulder", joint::RIGHT_HAND, joint::RIGHT_SHOULDER)
+                };
+                let mut best: Option<(usize, f64, f32)> = None;
+                for d in 0..model.dofs() {
+                    if !model.dof_names()[d].contains(name) {
+                        continue;
+                    }
+                    for sign in [1.0, -1.0] {
+                        q.fill(0.0);
+                        q[d] = sign * ARMS_DOWN_RAD;
+                        model.forward(&q, &mut k);
+                        let j = model.joints(&k);
+                        let drop = j[hand][1] - j[shoulder][1];
+                        if best.map(|b| drop > b.2).unwrap_or(true) {
+                            best = Some((d, q[d], drop));
+                        }
+                    }
+                }
+                best.filter(|b| b.2 > 0.0).map(|b| (b.0, b.1))
+            })
+        };
         let model_height = {
             let mut k = model.kinematics();
             model.forward(&vec![0.0; model.dofs()], &mut k);
@@ -245,6 +287,10 @@ impl Tracker {
             last_stamp: None,
             center_node: None,
             obs: [TPoseObservation::default(); MAX_CALIBRATION_FRAMES],
+            up_obs: [TPoseObservation::default(); MAX_CALIBRATION_FRAMES],
+            up_len: 0,
+            arms_down_start: false,
+            shoulder_z_dofs,
             obs_len: 0,
             measures: None,
             tracks: LabelTracks::default(),
@@ -332,6 +378,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.state = TrackState::Calibrating;
         self.obs_len = 0;
+        self.up_len = 0;
         self.measures = None;
         self.weak_since_s = 0.0;
         self.last_stamp = None;
@@ -436,6 +483,7 @@ impl Tracker {
         match self.center_node {
             None => {
                 self.obs_len = 0;
+                self.up_len = 0;
                 if self.state == TrackState::Tracking {
                     self.state = TrackState::Lost;
                 }
@@ -567,8 +615,12 @@ impl Tracker {
         }
         let (Some(low), Some(lab)) = (low, labels_at_low) else {
             self.obs_len = 0;
+            if cc.upright {
+                self.seek_upright(center, out);
+            }
             return;
         };
+        self.up_len = 0;
         let mut pos = [[0.0f32; 3]; 5];
         for l in 0..5 {
             pos[l] = ext_at_low.items[lab[l]].pos;
@@ -612,6 +664,115 @@ impl Tracker {
             self.weak_since_s = 0.0;
             self.obs_len = 0;
             self.secondary(&ext_at_low, lab.map(Some), out);
+        }
+    }
+
+    /// Looks for an upright person facing the camera (head up, two feet down, arms
+    /// anywhere) by sweeping τ; starts tracking after the pose has been seen for the
+    /// hold time, with measures from the height (the arm span from anthropometry),
+    /// or at once for a person already measured.
+    fn seek_upright(&mut self, center: [f32; 3], out: &mut Pose) {
+        let cc = self.config.calibration.clone();
+        let max_d = self.map.max_dist();
+        let top = cc.tau_max_m.min(max_d - self.config.landmarks.min_extent_m);
+        let step = 2.0 * cc.tau_step_m.max(0.005);
+        let mut tau = cc.tau_min_m.max(0.2);
+        let mut found = None;
+        while tau <= top {
+            self.extremities_at(tau);
+            if let Some(l) = calibration::upright_labels(&self.ext, center) {
+                found = Some((tau, l));
+                break;
+            }
+            tau += step;
+        }
+        let Some((tau, lab)) = found else {
+            self.up_len = 0;
+            return;
+        };
+        let ext = self.ext;
+        let p = |l: usize| lab[l].map(|i| ext.items[i].pos);
+        let head = p(0).unwrap_or(center);
+        // One foot may be missing (legs together): the other stands for both.
+        let (lf, rf) = match (p(3), p(4)) {
+            (Some(a), Some(b)) => (a, b),
+            (Some(a), None) | (None, Some(a)) => (a, a),
+            (None, None) => (center, center),
+        };
+        let feet = mid(lf, rf);
+        let axis = sub(head, feet);
+        let height = norm(axis);
+        let center_height = dot(sub(center, feet), axis) / height.max(1e-6);
+        if !(height > 0.8 && height < 2.5) {
+            self.up_len = 0;
+            return;
+        }
+        // Where a hand is no region of its own: hanging beside the thigh.
+        let full = height / cc.tpose_extent_fraction;
+        let guess = |side: f32| {
+            let down = (center_height - 0.38 * full).max(0.0);
+            // Along the body axis (up = toward the head) and sideways.
+            let u = [axis[0] / height, axis[1] / height, axis[2] / height];
+            [
+                center[0] + side * 0.12 * full - u[0] * down,
+                center[1] - u[1] * down,
+                center[2] - u[2] * down,
+            ]
+        };
+        let pos = [
+            head,
+            p(1).unwrap_or_else(|| guess(1.0)),
+            p(2).unwrap_or_else(|| guess(-1.0)),
+            lf,
+            rf,
+        ];
+        for l in 0..5 {
+            if lab[l].is_some() {
+                out.landmarks[PRIMARY[l] as usize] = Some(pos[l]);
+            }
+        }
+        let ob = TPoseObservation {
+            tau_low: tau,
+            tau_high: tau,
+            height_m: height,
+            span_m: 0.0,
+            center_height_m: center_height,
+            pos,
+        };
+        let start = |t: &mut Self| {
+            t.tracks = LabelTracks::start(center, pos);
+            for l in 1..3 {
+                if lab[l].is_none() {
+                    t.tracks.age[l] = 3;
+                }
+            }
+            t.state = TrackState::Tracking;
+            t.weak_since_s = 0.0;
+            t.arms_down_start = true;
+            t.fit_ready = false;
+        };
+        if self.state == TrackState::Lost && self.measures.is_some() {
+            // A known person back, upright: resume.
+            start(self);
+            self.up_len = 0;
+            self.secondary(&ext, lab, out);
+            return;
+        }
+        if self.up_len < MAX_CALIBRATION_FRAMES {
+            self.up_obs[self.up_len] = ob;
+            self.up_len += 1;
+        }
+        let need = ((cc.hold_s as f64 * self.camera.fps).ceil() as usize)
+            .clamp(cc.min_frames.max(1), MAX_CALIBRATION_FRAMES);
+        if self.up_len >= need {
+            let m = calibration::measure_upright(&cc, &self.up_obs[..self.up_len]);
+            self.measures = Some(m);
+            self.full_extent = [0.0; 4];
+            let s = 0.896 * m.height_m as f64 / self.model_height;
+            self.calibrate_model(s, &m);
+            start(self);
+            self.up_len = 0;
+            self.secondary(&ext, lab, out);
         }
     }
 
@@ -972,6 +1133,11 @@ impl Tracker {
             self.q[0] = c[0] as f64;
             self.q[1] = c[1] as f64 + 0.05 * m.height_m as f64;
             self.q[2] = c[2] as f64 + 0.08;
+            if std::mem::take(&mut self.arms_down_start) {
+                for (d, v) in self.shoulder_z_dofs.into_iter().flatten() {
+                    self.q[d] = v;
+                }
+            }
             self.q_prev.copy_from_slice(&self.q);
             for _ in 0..4 {
                 self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);

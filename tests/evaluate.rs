@@ -88,6 +88,10 @@ fn main() {
         compare(&args[1..]);
         return;
     }
+    if args.first().map(|a| a == "--real").unwrap_or(false) {
+        real(args.get(1).map(String::as_str));
+        return;
+    }
     if args.first().map(|a| a == "--occlusion").unwrap_or(false) {
         occlusion_table();
         return;
@@ -310,5 +314,98 @@ fn compare(paths: &[String]) {
             ));
         }
         println!("{line}");
+    }
+}
+
+/// `--real [DIR]`: every recording folder under DIR (default ../shared/data/utd_mhad)
+/// tracked against its ground truth: per recording the fraction tracked and the mean
+/// joint error, then per joint the mean error and mean offset over all recordings.
+fn real(dir: Option<&str>) {
+    use geoskel_core::eval::Evaluator;
+    use geoskel_core::io::{Frame, GroundTruthReader, Recording};
+    let root = std::path::PathBuf::from(dir.unwrap_or(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/utd_mhad"
+    )));
+    let mut dirs: Vec<_> = std::fs::read_dir(&root)
+        .expect("data folder")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("camera.json").exists())
+        .collect();
+    dirs.sort();
+    let mut all = Evaluator::default();
+    println!("| recording | frames | tracked | joint error |");
+    println!("|---|---:|---:|---:|");
+    for d in &dirs {
+        let rec = Recording::open(d).expect("recording");
+        let mut t =
+            geoskel_core::Tracker::new(config(), *rec.camera(), rec.background()).expect("tracker");
+        let mut gt = rec
+            .groundtruth_path()
+            .map(|p| GroundTruthReader::open(&p).expect("ground truth"));
+        let mut ev = Evaluator::default();
+        let mut frame = Frame::default();
+        let mut pose = geoskel_core::Pose::default();
+        for i in 0..rec.len() {
+            rec.read_frame(i, &mut frame).expect("frame");
+            let inten = frame.intensity.as_ref().map(|x| x.view());
+            t.track(&frame.depth, inten, frame.stamp_ns, &mut pose)
+                .expect("track");
+            let entry = gt
+                .as_mut()
+                .and_then(|g| g.for_frame(i as u64).expect("ground truth"));
+            let j = entry.as_ref().and_then(|e| e.joints.as_ref());
+            ev.add(&pose, j, None);
+            all.add(&pose, j, None);
+            if std::env::var_os("GEOSKEL_EVAL_VERBOSE").is_some() {
+                let e = match (pose.joints, j) {
+                    (Some(f), Some(g)) => {
+                        (0..16)
+                            .map(|k| {
+                                ((f[k][0] - g[k][0]).powi(2)
+                                    + (f[k][1] - g[k][1]).powi(2)
+                                    + (f[k][2] - g[k][2]).powi(2))
+                                .sqrt()
+                            })
+                            .sum::<f32>()
+                            / 16.0
+                    }
+                    _ => f32::NAN,
+                };
+                println!(
+                    "  {i} {} rms {:.0} mm err {:.0} mm",
+                    pose.state.as_str(),
+                    1000.0 * pose.fit_rms_m,
+                    1000.0 * e
+                );
+            }
+        }
+        println!(
+            "| {} | {} | {:.1}% | {:.1} mm |",
+            d.file_name().unwrap().to_string_lossy(),
+            ev.frames,
+            100.0 * ev.tracked_fraction(),
+            1000.0 * ev.mean_joint_error()
+        );
+    }
+    println!(
+        "| all {} | {} | {:.1}% | {:.1} mm |",
+        dirs.len(),
+        all.frames,
+        100.0 * all.tracked_fraction(),
+        1000.0 * all.mean_joint_error()
+    );
+    println!();
+    println!("| joint | mean error | mean offset x | y | z |");
+    println!("|---|---:|---:|---:|---:|");
+    for (k, name) in geoskel_core::pose::JOINT_NAMES.iter().enumerate() {
+        let o = all.joint_offset(k);
+        println!(
+            "| {name} | {:.1} mm | {:+.1} | {:+.1} | {:+.1} |",
+            1000.0 * all.joint_error(k),
+            1000.0 * o[0],
+            1000.0 * o[1],
+            1000.0 * o[2]
+        );
     }
 }

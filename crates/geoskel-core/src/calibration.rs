@@ -46,6 +46,13 @@ pub struct CalibrationConfig {
     /// Arm span as a fraction of height, where the span cannot be measured
     /// (anthropometry: 1.0–1.06). Default 1.03.
     pub span_per_height: f32,
+    /// An upright start needs the pose this long (0: the first frame that shows
+    /// it), seconds. Default 0.
+    pub upright_hold_s: f32,
+    /// After an upright start, the height keeps being measured (whenever head and
+    /// feet are found with the torso upright) for this long, and the body model
+    /// rescaled to the median so far, seconds. Default 1.
+    pub upright_refine_s: f32,
 }
 
 impl Default for CalibrationConfig {
@@ -66,6 +73,8 @@ impl Default for CalibrationConfig {
             upright: true,
             upright_tau_fraction: 0.39,
             span_per_height: 1.03,
+            upright_hold_s: 0.0,
+            upright_refine_s: 1.0,
         }
     }
 }

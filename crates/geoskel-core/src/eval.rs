@@ -69,6 +69,8 @@ pub struct Evaluator {
     pub landmarks: [LandmarkStats; 11],
     /// Sum of fitted-joint errors per joint (frames with a fit and ground truth), metres.
     pub joint_err_sum: [f64; 16],
+    /// Sum of fitted minus true joint positions per joint (the mean offset), metres.
+    pub joint_offset_sum: [[f64; 3]; 16],
     /// Frames with a fit and ground-truth joints.
     pub joint_frames: usize,
     /// Self-occlusion frames (a hand in front of the body), after calibration.
@@ -132,6 +134,9 @@ impl Evaluator {
             self.joint_frames += 1;
             for k in 0..16 {
                 self.joint_err_sum[k] += dist(f[k], j[k]) as f64;
+                for c in 0..3 {
+                    self.joint_offset_sum[k][c] += (f[k][c] - j[k][c]) as f64;
+                }
             }
         }
         for l in 0..11 {
@@ -196,6 +201,11 @@ impl Evaluator {
     /// Mean error of fitted joint `k`, metres (NaN without fits).
     pub fn joint_error(&self, k: usize) -> f64 {
         self.joint_err_sum[k] / self.joint_frames as f64
+    }
+
+    /// Mean offset (fitted minus true) of joint `k`, metres (NaN without fits).
+    pub fn joint_offset(&self, k: usize) -> [f64; 3] {
+        self.joint_offset_sum[k].map(|v| v / self.joint_frames as f64)
     }
 
     /// Mean error over the 16 fitted joints, metres (NaN without fits).

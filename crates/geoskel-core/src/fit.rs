@@ -30,6 +30,14 @@ pub struct FitConfig {
     pub toe_to_ankle_up: f32,
     /// ... and behind it, away from the camera, for feet that point at it (0.11 H).
     pub toe_to_ankle_back: f32,
+    /// A limb with neither its tip nor its middle joint (elbow, knee) observed
+    /// relaxes toward the rest pose (arms hanging, legs straight) at this rate, per
+    /// second (the fraction of the way per frame is this over the frame rate), so
+    /// that it does not drift with the body. 0 keeps the previous pose. Default 2.
+    pub unobserved_relax_per_s: f32,
+    /// A target left farther than this from its fitted joint is dropped and the fit
+    /// run again (at most two per frame), metres. 0 keeps every target. Default 0.15.
+    pub reject_residual_m: f32,
 }
 
 impl Default for FitConfig {
@@ -43,6 +51,8 @@ impl Default for FitConfig {
             spine_depth: 0.058,
             toe_to_ankle_up: 0.02,
             toe_to_ankle_back: 0.11,
+            unobserved_relax_per_s: 2.0,
+            reject_residual_m: 0.15,
         }
     }
 }

@@ -35,6 +35,9 @@ pub struct LandmarkConfig {
     pub gate_speed_m_per_s: f32,
     /// Cap of the gate, metres. Default 0.8.
     pub gate_max_m: f32,
+    /// Cap of the head's gate (the head moves with the torso; a wide gate lets it
+    /// take a hand passing the face), metres. Default 0.35.
+    pub head_gate_max_m: f32,
     /// Cost added to a label whose limb attaches on the wrong side of the body or at
     /// the wrong end (arms above the centre, legs below), in units of the gate (a miss
     /// costs 1). Default 0.6.
@@ -42,6 +45,15 @@ pub struct LandmarkConfig {
     /// How far past the body's midline an attachment may lie before the side penalty
     /// applies, metres. Default 0.04.
     pub side_margin_m: f32,
+    /// The head's region joins the body within 1.5 × this of the midline, a hand's
+    /// region beyond it (at a shoulder); a label attaching on the other side of
+    /// that line pays the side penalty, metres. 0 turns the check off. Default
+    /// 0.07 (the neck's half-width is about 0.035 × height).
+    pub neck_half_width_m: f32,
+    /// A label's candidate must lie within its limb's reach of where the limb joined
+    /// the body in the last fit, plus this for the body's motion since, metres. 0
+    /// turns the check off. Default 0.15.
+    pub reach_slack_m: f32,
     /// Half-width of the geodesic band whose points give a secondary landmark,
     /// metres. Default 0.015.
     pub section_band_m: f32,
@@ -72,8 +84,11 @@ impl Default for LandmarkConfig {
             gate_m: 0.15,
             gate_speed_m_per_s: 4.0,
             gate_max_m: 0.8,
+            head_gate_max_m: 0.35,
             side_penalty_m: 0.6,
             side_margin_m: 0.04,
+            neck_half_width_m: 0.07,
+            reach_slack_m: 0.15,
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,
             torso_section_radius_m: 0.15,
@@ -482,6 +497,13 @@ pub struct LabelTracks {
     /// Motion of the offset per frame, smoothed over the frames it was seen in a
     /// row (zero after a gap).
     pub vel: [[f32; 3]; 5],
+    /// The head's tip must lie at least this far above the centre (camera −y),
+    /// metres; 0 = no check. The tracker sets it from the person's height.
+    pub head_min_rise_m: f32,
+    /// Per label, where its limb joins the body in the last fit (neck, shoulders,
+    /// hips) and how far its tip can reach from there, metres: a candidate beyond
+    /// is not that label's. `None` = no check.
+    pub reach: [Option<([f32; 3], f32)>; 5],
 }
 
 impl LabelTracks {
@@ -555,6 +577,16 @@ fn side_penalty(config: &LandmarkConfig, l: usize, e: &Extremity, center: [f32; 
         2 | 4 if a[0] > m => pen += config.side_penalty_m,
         _ => {}
     }
+    // The head joins the body at the neck, on the midline; an arm at a shoulder,
+    // off it (a hand over the face or the crown is no head, the head no hand).
+    let w = config.neck_half_width_m;
+    if w > 0.0 {
+        match l {
+            0 if a[0].abs() > 1.5 * w => pen += config.side_penalty_m,
+            1 | 2 if a[0].abs() < w => pen += config.side_penalty_m,
+            _ => {}
+        }
+    }
     pen
 }
 
@@ -574,11 +606,25 @@ pub fn assign_labels(
     for l in 0..5 {
         let o = tracks.predicted(l);
         let pred = [center[0] + o[0], center[1] + o[1], center[2] + o[2]];
+        // The head moves with the torso: its gate stays narrower.
+        let cap = if l == 0 {
+            config.head_gate_max_m.min(config.gate_max_m)
+        } else {
+            config.gate_max_m
+        };
         let g = (config.gate_m + config.gate_speed_m_per_s * dt_s * (1.0 + tracks.age[l] as f32))
-            .min(config.gate_max_m);
+            .min(cap);
         for d in 0..n {
             let e = &ext.items[d];
             let c = norm(sub(e.pos, pred));
+            if l == 0 && center[1] - e.pos[1] < tracks.head_min_rise_m {
+                continue;
+            }
+            if let Some((a, r)) = tracks.reach[l] {
+                if norm(sub(e.pos, a)) > r {
+                    continue;
+                }
+            }
             if c <= g {
                 // Normalised by the gate, so that a label long unseen (wide gate) does
                 // not take a region another label holds close by.

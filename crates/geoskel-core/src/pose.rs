@@ -148,6 +148,8 @@ pub struct Pose {
     pub dofs: usize,
     /// Root-mean-square distance of the fit's targets from its joints, metres.
     pub fit_rms_m: f32,
+    /// Targets the fit dropped as out of the body's reach this frame.
+    pub rejected_targets: u32,
     /// Per-stage wall time.
     pub timings: Timings,
     /// Number of foreground pixels.
@@ -165,6 +167,7 @@ impl Default for Pose {
             joint_angles: [0.0; MAX_DOFS],
             dofs: 0,
             fit_rms_m: 0.0,
+            rejected_targets: 0,
             timings: Timings::default(),
             foreground_pixels: 0,
         }

@@ -24,6 +24,10 @@ use crate::skeleton::SkeletonModel;
 /// τ multipliers tried when the person's τ leaves limbs joined.
 const RETRY_TAU_FACTORS: [f32; 2] = [1.12, 1.25];
 
+/// The head's tip lies at least this fraction of the height above the centre
+/// point (standing: about 0.45; bent well forward still above 0.15).
+const HEAD_MIN_RISE: f32 = 0.15;
+
 /// Shoulder rotation of the arms-down start, radians (arms about 15° from the body).
 const ARMS_DOWN_RAD: f64 = 1.3;
 
@@ -60,6 +64,13 @@ pub struct StateConfig {
     /// A tracked person with fewer than two primary landmarks for this long is lost,
     /// seconds. Default 0.5.
     pub lost_after_s: f32,
+    /// A fitted torso leaning farther than this from upright (camera −y) is no
+    /// person standing or bending before the camera: the frame is reported lost
+    /// and tracking starts again, degrees. Default 60.
+    pub max_torso_tilt_deg: f32,
+    /// The same for a fit whose targets are farther than this from their joints,
+    /// root mean square, metres. Default 0.12.
+    pub max_fit_rms_m: f32,
 }
 
 impl Default for StateConfig {
@@ -67,8 +78,27 @@ impl Default for StateConfig {
         StateConfig {
             min_person_area_m2: 0.12,
             lost_after_s: 0.5,
+            max_torso_tilt_deg: 60.0,
+            max_fit_rms_m: 0.12,
         }
     }
+}
+
+/// Why a fitted pose was judged no person facing the camera (see
+/// [`StateConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Implausible {
+    /// No pose has failed.
+    #[default]
+    None,
+    /// The torso leans beyond `max_torso_tilt_deg`.
+    TorsoTilt,
+    /// The head is not above the neck.
+    HeadBelowNeck,
+    /// The left shoulder is on the right: turned away or twisted.
+    FacingAway,
+    /// The fit's residual exceeds `max_fit_rms_m`.
+    Residual,
 }
 
 /// An intensity image, pixel-aligned with the depth.
@@ -138,6 +168,15 @@ pub struct Tracker {
     /// Degrees of freedom of the shoulders' rotation about the camera axis (left,
     /// right), for the arms-down start.
     shoulder_z_dofs: [Option<(usize, f64)>; 2],
+    /// Per limb (left arm, right arm, left leg, right leg): its degrees of freedom
+    /// (those named after its shoulder or elbow, hip or knee), `[start, end)` runs.
+    limb_dofs: [[usize; 8]; 4],
+    limb_dof_len: [usize; 4],
+    /// Frames left in which an upright start keeps measuring the height.
+    refine_frames: u32,
+    /// Frames whose fit failed the plausibility check, and the last reason.
+    implausible_frames: u64,
+    last_implausible: Implausible,
     measures: Option<BodyMeasures>,
     tracks: LabelTracks,
     weak_since_s: f32,
@@ -234,6 +273,24 @@ impl Tracker {
                 best.filter(|b| b.2 > 0.0).map(|b| (b.0, b.1))
             })
         };
+        let mut limb_dofs = [[0usize; 8]; 4];
+        let mut limb_dof_len = [0usize; 4];
+        for (k, names) in [
+            ["left_shoulder", "left_elbow"],
+            ["right_shoulder", "right_elbow"],
+            ["left_hip", "left_knee"],
+            ["right_hip", "right_knee"],
+        ]
+        .iter()
+        .enumerate()
+        {
+            for (d, n) in model.dof_names().iter().enumerate() {
+                if names.iter().any(|p| n.contains(p)) && limb_dof_len[k] < 8 {
+                    limb_dofs[k][limb_dof_len[k]] = d;
+                    limb_dof_len[k] += 1;
+                }
+            }
+        }
         let model_height = {
             let mut k = model.kinematics();
             model.forward(&vec![0.0; model.dofs()], &mut k);
@@ -291,6 +348,11 @@ impl Tracker {
             up_len: 0,
             arms_down_start: false,
             shoulder_z_dofs,
+            limb_dofs,
+            limb_dof_len,
+            refine_frames: 0,
+            implausible_frames: 0,
+            last_implausible: Implausible::None,
             obs_len: 0,
             measures: None,
             tracks: LabelTracks::default(),
@@ -498,9 +560,22 @@ impl Tracker {
             }
         }
         let t4 = Instant::now();
-        // 6. Skeleton fit.
+        // 6. Skeleton fit, and whether it is a body at all.
         if self.state == TrackState::Tracking {
             self.fit_skeleton(out);
+            if let Some(why) = self.check_plausible(out) {
+                // An honest "lost" instead of a wrong skeleton; the next upright
+                // frame starts again.
+                self.state = TrackState::Lost;
+                self.fit_ready = false;
+                self.implausible_frames += 1;
+                self.last_implausible = why;
+                out.joints = None;
+                out.dofs = 0;
+                for l in 1..out.landmarks.len() {
+                    out.landmarks[l] = None;
+                }
+            }
         } else {
             self.fit_ready = false;
         }
@@ -640,6 +715,8 @@ impl Tracker {
         if self.state == TrackState::Lost && self.measures.is_some() {
             // Known person back in the T-pose: resume.
             self.tracks = LabelTracks::start(center, pos);
+            self.tracks.head_min_rise_m =
+                HEAD_MIN_RISE * self.measures.map(|m| m.height_m).unwrap_or(0.0);
             self.state = TrackState::Tracking;
             self.weak_since_s = 0.0;
             self.secondary(&ext_at_low, lab.map(Some), out);
@@ -660,6 +737,8 @@ impl Tracker {
             self.calibrate_model(s, &m);
             self.fit_ready = false;
             self.tracks = LabelTracks::start(center, pos);
+            self.tracks.head_min_rise_m =
+                HEAD_MIN_RISE * self.measures.map(|m| m.height_m).unwrap_or(0.0);
             self.state = TrackState::Tracking;
             self.weak_since_s = 0.0;
             self.obs_len = 0;
@@ -741,6 +820,8 @@ impl Tracker {
         };
         let start = |t: &mut Self| {
             t.tracks = LabelTracks::start(center, pos);
+            t.tracks.head_min_rise_m =
+                HEAD_MIN_RISE * t.measures.map(|m| m.height_m).unwrap_or(0.0);
             for l in 1..3 {
                 if lab[l].is_none() {
                     t.tracks.age[l] = 3;
@@ -762,16 +843,16 @@ impl Tracker {
             self.up_obs[self.up_len] = ob;
             self.up_len += 1;
         }
-        let need = ((cc.hold_s as f64 * self.camera.fps).ceil() as usize)
-            .clamp(cc.min_frames.max(1), MAX_CALIBRATION_FRAMES);
+        let need = ((cc.upright_hold_s as f64 * self.camera.fps).ceil() as usize)
+            .clamp(1, MAX_CALIBRATION_FRAMES);
         if self.up_len >= need {
             let m = calibration::measure_upright(&cc, &self.up_obs[..self.up_len]);
+            self.refine_frames = (cc.upright_refine_s as f64 * self.camera.fps).ceil() as u32;
             self.measures = Some(m);
             self.full_extent = [0.0; 4];
             let s = 0.896 * m.height_m as f64 / self.model_height;
             self.calibrate_model(s, &m);
             start(self);
-            self.up_len = 0;
             self.secondary(&ext, lab, out);
         }
     }
@@ -826,7 +907,9 @@ impl Tracker {
                     ..Extremities::default()
                 };
                 for j in 0..5 {
-                    let from_second = j >= 1 && lost[j - 1];
+                    // (A label the first pass missed, the head joined to a forearm
+                    // across the neck say, is taken from the second where found.)
+                    let from_second = (j >= 1 && lost[j - 1]) || first_lab[j].is_none();
                     let (src, d) = if from_second {
                         (&second, l[j])
                     } else {
@@ -917,6 +1000,10 @@ impl Tracker {
             }
         } else {
             self.weak_since_s = 0.0;
+        }
+        if self.refine_frames > 0 {
+            self.refine_frames -= 1;
+            self.refine_height(center, &lab);
         }
         let ext = self.ext;
         // A limb found through the occlusion stage gives its tip only: the path back
@@ -1092,6 +1179,81 @@ impl Tracker {
         });
     }
 
+    /// After an upright start: another height observation where head and feet are
+    /// found with the body upright, and the model rescaled to the median so far
+    /// (keeping the pose).
+    fn refine_height(&mut self, center: [f32; 3], lab: &[Option<usize>; 5]) {
+        let p = |l: usize| lab[l].map(|i| self.ext.items[i].pos);
+        let (Some(head), Some(lf), Some(rf)) = (p(0), p(3), p(4)) else {
+            return;
+        };
+        let feet = mid(lf, rf);
+        let axis = sub(head, feet);
+        let height = norm(axis);
+        // Upright: the head straight above the feet (within 15°) and the feet apart
+        // by less than half the height.
+        if !(-axis[1] >= 0.966 * height) || norm(sub(lf, rf)) > 0.5 * height {
+            return;
+        }
+        if self.up_len >= MAX_CALIBRATION_FRAMES {
+            return;
+        }
+        self.up_obs[self.up_len] = TPoseObservation {
+            tau_low: 0.0,
+            tau_high: 0.0,
+            height_m: height,
+            span_m: 0.0,
+            center_height_m: dot(sub(center, feet), axis) / height.max(1e-6),
+            pos: [head, lf, rf, lf, rf],
+        };
+        self.up_len += 1;
+        let cc = self.config.calibration.clone();
+        let m = calibration::measure_upright(&cc, &self.up_obs[..self.up_len]);
+        let Some(old) = self.measures else { return };
+        if (m.height_m - old.height_m).abs() > 0.005 * old.height_m {
+            self.measures = Some(m);
+            // (calibrate_model zeroes `q`; the pose is kept in `q_prev`, which the
+            // fit overwrites anyway.)
+            self.q_prev.copy_from_slice(&self.q);
+            let s = 0.896 * m.height_m as f64 / self.model_height;
+            self.calibrate_model(s, &m);
+            self.q.copy_from_slice(&self.q_prev);
+            self.tracks.head_min_rise_m = HEAD_MIN_RISE * m.height_m;
+        }
+    }
+
+    /// Checks the fitted pose against what a person facing the camera can be:
+    /// the torso within `state.max_torso_tilt_deg` of upright, the head above the
+    /// neck, the left shoulder on the image's person-left (+x), and the fit's RMS
+    /// residual under `state.max_fit_rms_m`.
+    fn check_plausible(&self, out: &Pose) -> Option<Implausible> {
+        let j = out.joints?;
+        let sc = &self.config.state;
+        let up = sub(j[joint::NECK], j[joint::PELVIS]);
+        let len = norm(up);
+        // Camera y points down.
+        let cos = -up[1] / len.max(1e-6);
+        if !(cos >= sc.max_torso_tilt_deg.to_radians().cos()) {
+            return Some(Implausible::TorsoTilt);
+        }
+        if !(j[joint::HEAD][1] < j[joint::NECK][1]) {
+            return Some(Implausible::HeadBelowNeck);
+        }
+        if !(j[joint::LEFT_SHOULDER][0] > j[joint::RIGHT_SHOULDER][0]) {
+            return Some(Implausible::FacingAway);
+        }
+        if !(out.fit_rms_m <= sc.max_fit_rms_m) {
+            return Some(Implausible::Residual);
+        }
+        None
+    }
+
+    /// Frames whose fit failed the plausibility check (and were reported lost),
+    /// and the last reason.
+    pub fn implausible_frames(&self) -> (u64, Implausible) {
+        (self.implausible_frames, self.last_implausible)
+    }
+
     /// Scales the body model to the person: every segment by `s` (from the height),
     /// then the arms so that the model's hand-tip span equals the measured one.
     fn calibrate_model(&mut self, s: f64, m: &BodyMeasures) {
@@ -1124,7 +1286,7 @@ impl Tracker {
     /// fit; on the first frame, the T-pose at the centre).
     fn fit_skeleton(&mut self, out: &mut Pose) {
         let Some(m) = self.measures else { return };
-        let targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks);
+        let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks);
         let weights = [1.0f64; 16];
         if !self.fit_ready {
             self.q.fill(0.0);
@@ -1146,8 +1308,96 @@ impl Tracker {
             self.fit_ready = true;
         }
         self.q_prev.copy_from_slice(&self.q);
-        let rep = self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
-        out.joints = Some(self.ik.model().joints(self.ik.kinematics()));
+        // A limb with neither its tip nor its middle joint observed drifts with
+        // the prior alone; its prior relaxes toward the rest pose (arms down, legs
+        // straight) instead.
+        let relax = self.config.fit.unobserved_relax_per_s as f64 / self.camera.fps;
+        if relax > 0.0 {
+            let ends = [
+                (joint::LEFT_HAND, joint::LEFT_ELBOW),
+                (joint::RIGHT_HAND, joint::RIGHT_ELBOW),
+                (joint::LEFT_FOOT, joint::LEFT_KNEE),
+                (joint::RIGHT_FOOT, joint::RIGHT_KNEE),
+            ];
+            let a = relax.min(1.0);
+            for (k, (tip, mid)) in ends.into_iter().enumerate() {
+                if targets[tip].is_some() || targets[mid].is_some() {
+                    continue;
+                }
+                for &d in &self.limb_dofs[k][..self.limb_dof_len[k]] {
+                    let rest = match self.shoulder_z_dofs.get(k) {
+                        Some(Some((sd, v))) if *sd == d => *v,
+                        _ => 0.0,
+                    };
+                    self.q_prev[d] += a * (rest - self.q_prev[d]);
+                }
+            }
+        }
+        let mut rep = self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
+        // A target the body cannot reach with its limbs (a hand label on the wrong
+        // region, say) is dropped and the fit run again, the worst first.
+        let reject = self.config.fit.reject_residual_m as f64;
+        for _ in 0..2 {
+            if !(reject > 0.0) {
+                break;
+            }
+            let j = self.ik.model().joints(self.ik.kinematics());
+            let mut worst = (reject, None);
+            for (k, t) in targets.iter().enumerate() {
+                if let Some(t) = t {
+                    let r = ((j[k][0] as f64 - t[0]).powi(2)
+                        + (j[k][1] as f64 - t[1]).powi(2)
+                        + (j[k][2] as f64 - t[2]).powi(2))
+                    .sqrt();
+                    if r > worst.0 {
+                        worst = (r, Some(k));
+                    }
+                }
+            }
+            let Some(k) = worst.1 else { break };
+            targets[k] = None;
+            out.rejected_targets += 1;
+            rep = self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
+        }
+        let joints = self.ik.model().joints(self.ik.kinematics());
+        out.joints = Some(joints);
+        // Where each label's limb joins the body, and how far its tip reaches, for
+        // the next frame's labelling (with room for the body's own motion).
+        let slack = self.config.landmarks.reach_slack_m;
+        if slack > 0.0 {
+            let d = |a: usize, b: usize| norm(sub(joints[a], joints[b]));
+            let tip = (self.config.fit.hand_tip_to_palm + 0.02) * m.height_m;
+            let chains = [
+                (joint::NECK, d(joint::NECK, joint::HEAD) + 0.12 * m.height_m),
+                (
+                    joint::LEFT_SHOULDER,
+                    d(joint::LEFT_SHOULDER, joint::LEFT_ELBOW)
+                        + d(joint::LEFT_ELBOW, joint::LEFT_HAND)
+                        + tip,
+                ),
+                (
+                    joint::RIGHT_SHOULDER,
+                    d(joint::RIGHT_SHOULDER, joint::RIGHT_ELBOW)
+                        + d(joint::RIGHT_ELBOW, joint::RIGHT_HAND)
+                        + tip,
+                ),
+                (
+                    joint::LEFT_HIP,
+                    d(joint::LEFT_HIP, joint::LEFT_KNEE)
+                        + d(joint::LEFT_KNEE, joint::LEFT_FOOT)
+                        + 0.15 * m.height_m,
+                ),
+                (
+                    joint::RIGHT_HIP,
+                    d(joint::RIGHT_HIP, joint::RIGHT_KNEE)
+                        + d(joint::RIGHT_KNEE, joint::RIGHT_FOOT)
+                        + 0.15 * m.height_m,
+                ),
+            ];
+            for (l, (a, r)) in chains.into_iter().enumerate() {
+                self.tracks.reach[l] = Some((joints[a], r + slack));
+            }
+        }
         out.dofs = self.q.len();
         for (o, &v) in out.joint_angles.iter_mut().zip(&self.q) {
             *o = v as f32;

@@ -214,16 +214,12 @@ pub fn upright_labels(ext: &Extremities, center: [f32; 3]) -> Option<[Option<usi
         _ if e[f1].pos[0] > c[0] => (Some(f1), None),
         _ => (None, Some(f1)),
     };
-    let hp = e[head].pos;
     let (mut lh, mut rh): (Option<usize>, Option<usize>) = (None, None);
     for (i, x) in e.iter().enumerate() {
         if i == head || Some(i) == lf || Some(i) == rf {
             continue;
         }
         let p = x.pos;
-        if p[1] < hp[1] + 0.1 {
-            continue;
-        }
         let dx = p[0] - c[0];
         if dx > 0.1 && lh.map(|h| dx > e[h].pos[0] - c[0]).unwrap_or(true) {
             lh = Some(i);

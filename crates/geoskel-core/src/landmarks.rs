@@ -583,7 +583,8 @@ fn side_penalty(config: &LandmarkConfig, l: usize, e: &Extremity, center: [f32; 
     if w > 0.0 {
         match l {
             0 if a[0].abs() > 1.5 * w => pen += config.side_penalty_m,
-            1 | 2 if a[0].abs() < w => pen += config.side_penalty_m,
+            // A hand's region never joins the body at the neck.
+            1 | 2 if a[0].abs() < w => pen = f32::INFINITY,
             _ => {}
         }
     }
@@ -628,7 +629,10 @@ pub fn assign_labels(
             if c <= g {
                 // Normalised by the gate, so that a label long unseen (wide gate) does
                 // not take a region another label holds close by.
-                cost[l][d] = c / g + side_penalty(config, l, e, center);
+                let pen = side_penalty(config, l, e, center);
+                if pen.is_finite() {
+                    cost[l][d] = c / g + pen;
+                }
             }
         }
     }

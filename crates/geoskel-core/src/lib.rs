@@ -26,6 +26,9 @@
 //! # Ok::<(), geoskel_core::Error>(())
 //! ```
 
+// NaN-aware comparisons (`!(x <= limit)` is true for NaN) are intended throughout.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod calibration;
 pub mod camera;
 pub mod error;
@@ -37,6 +40,7 @@ pub mod graph;
 pub mod ik;
 pub mod landmarks;
 pub mod occlusion;
+pub mod person;
 pub mod pose;
 pub mod preprocess;
 pub mod skeleton;

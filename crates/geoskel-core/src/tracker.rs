@@ -28,8 +28,9 @@ const RETRY_TAU_FACTORS: [f32; 2] = [1.12, 1.25];
 /// point (standing: about 0.45; bent well forward still above 0.15).
 const HEAD_MIN_RISE: f32 = 0.15;
 
-/// Shoulder rotation of the arms-down start, radians (arms about 15° from the body).
-const ARMS_DOWN_RAD: f64 = 1.3;
+/// Shoulder rotation of the arms-down start and of the rest pose unobserved arms
+/// relax to, radians (arms hanging about 7° from the body).
+const ARMS_DOWN_RAD: f64 = 1.45;
 
 /// Every setting of the tracker, one struct per stage.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -38,6 +39,8 @@ const ARMS_DOWN_RAD: f64 = 1.3;
 pub struct TrackerConfig {
     /// Median filter, segmentation.
     pub preprocess: PreprocessConfig,
+    /// Which of several people (or objects) in view is tracked.
+    pub person: crate::person::PersonConfig,
     /// The graph of Eq. 1.
     pub graph: GraphConfig,
     /// Landmark detection and labelling.
@@ -148,6 +151,7 @@ pub struct Tracker {
     proj: Projection,
     pre: Preprocess,
     fg: Foreground,
+    select: crate::person::PersonSelect,
     graph: Graph,
     heap: RadixHeap,
     map: GeodesicMap,
@@ -334,6 +338,7 @@ impl Tracker {
             pre,
             proj,
             fg: Foreground::new(w, h),
+            select: crate::person::PersonSelect::new(w * h),
             graph: Graph::new(w, h),
             heap: RadixHeap::new(n),
             map: GeodesicMap::new(n),
@@ -496,6 +501,16 @@ impl Tracker {
         let flows_before = self.flow_frames;
         // 1. Preprocessing.
         self.pre.run(depth, &mut self.fg);
+        // One person: near where the tracked one was, else nearest the centre.
+        let w = self.fg.width;
+        let target = match (self.state, self.center_node) {
+            (TrackState::Tracking, Some(c)) => {
+                Some([(c as usize % w) as f32, (c as usize / w) as f32])
+            }
+            _ => None,
+        };
+        self.select
+            .run(&self.config.person, &self.proj, target, &mut self.fg);
         let t1 = Instant::now();
         out.foreground_pixels = self.fg.count as u32;
         let z = self.fg.centroid[2];
@@ -822,9 +837,10 @@ impl Tracker {
             t.tracks = LabelTracks::start(center, pos);
             t.tracks.head_min_rise_m =
                 HEAD_MIN_RISE * t.measures.map(|m| m.height_m).unwrap_or(0.0);
+            // A hand not seen at the start may be anywhere: the widest gate.
             for l in 1..3 {
                 if lab[l].is_none() {
-                    t.tracks.age[l] = 3;
+                    t.tracks.age[l] = 100;
                 }
             }
             t.state = TrackState::Tracking;
@@ -910,11 +926,21 @@ impl Tracker {
                     // (A label the first pass missed, the head joined to a forearm
                     // across the neck say, is taken from the second where found.)
                     let from_second = (j >= 1 && lost[j - 1]) || first_lab[j].is_none();
-                    let (src, d) = if from_second {
+                    let (src, mut d) = if from_second {
                         (&second, l[j])
                     } else {
                         (&first, first_lab[j])
                     };
+                    // Never one region under two labels.
+                    if let Some(di) = d {
+                        let p = src.items[di].pos;
+                        if merged.items[..merged.len]
+                            .iter()
+                            .any(|e| norm(sub(e.pos, p)) < 0.05)
+                        {
+                            d = None;
+                        }
+                    }
                     lab[j] = d.map(|d| {
                         merged.items[merged.len] = src.items[d];
                         merged.len += 1;
@@ -930,7 +956,19 @@ impl Tracker {
                 if band > 0 {
                     for k in 0..4 {
                         if lost[k] && lab[k + 1].is_none() && self.maps.maps[k].valid {
-                            carried[k] = self.maps.tip(k, &self.fg, band);
+                            // Within the limb's reach, and not on another label's
+                            // region (a map carried onto the head).
+                            let ok = |p: [f32; 3]| {
+                                let reach = self.tracks.reach[k + 1]
+                                    .map(|(a, r)| norm(sub(p, a)) <= r)
+                                    .unwrap_or(true);
+                                let apart = (0..5).all(|j| match lab[j] {
+                                    Some(d) => norm(sub(self.ext.items[d].pos, p)) >= 0.1,
+                                    None => true,
+                                });
+                                reach && apart
+                            };
+                            carried[k] = self.maps.tip(k, &self.fg, band).filter(|t| ok(t.1));
                         }
                     }
                 }
@@ -1246,6 +1284,16 @@ impl Tracker {
             return Some(Implausible::Residual);
         }
         None
+    }
+
+    /// Connected parts of the last frame's foreground (see [`crate::person`]).
+    pub fn person_parts(&self) -> usize {
+        self.select.last_parts
+    }
+
+    /// Foreground pixels the last frame's person selection dropped.
+    pub fn person_dropped(&self) -> usize {
+        self.select.last_dropped
     }
 
     /// Frames whose fit failed the plausibility check (and were reported lost),

@@ -38,6 +38,20 @@ pub struct BodyPose {
 const DEG: f32 = PI / 180.0;
 
 impl BodyPose {
+    /// Standing with the arms hanging a little away from the body, elbows
+    /// slightly bent: how people stand before a camera.
+    pub fn arms_down() -> Self {
+        let mut p = BodyPose::t_pose();
+        let arm = Limb {
+            abd: 10.0 * DEG,
+            flex: 5.0 * DEG,
+            bend_angle: 10.0 * DEG,
+            bend: [0.0, 1.0, 0.3],
+        };
+        p.arms = [arm, arm];
+        p
+    }
+
     /// The T-pose: arms horizontal to the sides, legs slightly apart.
     pub fn t_pose() -> Self {
         let arm = Limb {
@@ -152,7 +166,12 @@ impl Motion {
 
     /// The pose at time `t` seconds.
     pub fn pose(self, t: f32) -> BodyPose {
-        let tp = BodyPose::t_pose();
+        self.pose_from(t, &BodyPose::t_pose())
+    }
+
+    /// The pose at time `t` seconds, starting from `start` instead of the T-pose.
+    pub fn pose_from(self, t: f32, start: &BodyPose) -> BodyPose {
+        let tp = *start;
         if t <= Self::T_POSE_S {
             return tp;
         }

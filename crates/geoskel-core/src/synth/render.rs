@@ -3,7 +3,7 @@
 use super::body::{
     self, add, dot, normalize, scale, sub, BodyShape, Part, Placement, Prim, Shape, Skeleton, V3,
 };
-use super::motion::Motion;
+use super::motion::{BodyPose, Motion};
 use crate::camera::Intrinsics;
 
 /// The two camera models.
@@ -84,6 +84,15 @@ pub struct Scene {
     pub seed: u64,
     /// Render the sensor noise (off: ideal depth).
     pub noise: bool,
+    /// Start standing with the arms hanging instead of the T-pose (the motion
+    /// blends in from that pose as it does from the T-pose).
+    pub start_upright: bool,
+    /// The person is out of view over this time span, seconds from the start:
+    /// frames in it show the empty scene (`skeleton` is `None`).
+    pub absent_s: Option<(f32, f32)>,
+    /// Sideways offset of the person from the camera's axis, metres (+x: the
+    /// image's right). Default 0.
+    pub x_m: f32,
 }
 
 impl Scene {
@@ -104,7 +113,16 @@ impl Scene {
             pitch_rad: pitch_deg.to_radians(),
             seed: 7,
             noise: true,
+            start_upright: false,
+            absent_s: None,
+            x_m: 0.0,
         }
+    }
+
+    /// Whether the person is in view at frame `index`.
+    pub fn present(&self, index: usize) -> bool {
+        let t = index as f32 / self.profile.intrinsics().fps as f32;
+        !matches!(self.absent_s, Some((a, b)) if t >= a && t < b)
     }
 
     /// Number of frames of the scripted sequence (its natural length).
@@ -116,7 +134,7 @@ impl Scene {
     fn placement(&self) -> Placement {
         Placement {
             camera_height_m: self.camera_height_m,
-            x_m: 0.0,
+            x_m: self.x_m,
             z_m: self.distance_m,
             pitch_rad: self.pitch_rad,
         }
@@ -125,11 +143,19 @@ impl Scene {
     /// The skeleton at frame `index`.
     pub fn skeleton(&self, index: usize) -> Skeleton {
         let t = index as f32 / self.profile.intrinsics().fps as f32;
-        body::build(&self.body, &self.motion.pose(t), &self.placement())
+        let pose = if self.start_upright {
+            self.motion.pose_from(t, &BodyPose::arms_down())
+        } else {
+            self.motion.pose(t)
+        };
+        body::build(&self.body, &pose, &self.placement())
     }
 
     /// Renders frame `index` (with the person).
     pub fn render(&self, index: usize) -> RenderedFrame {
+        if !self.present(index) {
+            return self.render_impl(None, index as u64 + 1);
+        }
         let sk = self.skeleton(index);
         self.render_impl(Some(&sk), index as u64 + 1)
     }

@@ -231,14 +231,7 @@ impl PersonSelect {
             kept[i] = keep(i, p);
         }
         // Drop the rest; box, count and centroid of what stays.
-        let mut b = Roi {
-            x0: usize::MAX,
-            y0: usize::MAX,
-            x1: 0,
-            y1: 0,
-        };
-        let mut sum = [0.0f64; 3];
-        let mut count = 0usize;
+        let mut stats = crate::preprocess::Stats::new();
         for y in roi.y0..roi.y1 {
             for x in roi.x0..roi.x1 {
                 let i = y * w + x;
@@ -256,31 +249,10 @@ impl PersonSelect {
                     self.last_dropped += 1;
                     continue;
                 }
-                let p = fg.points[i];
-                sum[0] += p[0] as f64;
-                sum[1] += p[1] as f64;
-                sum[2] += p[2] as f64;
-                count += 1;
-                b.x0 = b.x0.min(x);
-                b.x1 = b.x1.max(x + 1);
-                b.y0 = b.y0.min(y);
-                b.y1 = b.y1.max(y + 1);
+                stats.add(x, y, fg.points[i]);
             }
         }
-        if count == 0 {
-            fg.roi = Roi::default();
-            fg.count = 0;
-            fg.centroid = [0.0; 3];
-            return;
-        }
-        fg.roi = b;
-        fg.count = count;
-        let n = count as f64;
-        fg.centroid = [
-            (sum[0] / n) as f32,
-            (sum[1] / n) as f32,
-            (sum[2] / n) as f32,
-        ];
+        stats.store(fg);
     }
 }
 

@@ -529,14 +529,7 @@ impl Preprocess {
             x1: work.x1.min(w - 1),
             y1: work.y1.min(h - 1),
         };
-        let mut roi = Roi {
-            x0: usize::MAX,
-            y0: usize::MAX,
-            x1: 0,
-            y1: 0,
-        };
-        let mut sum = [0.0f64; 3];
-        let mut count = 0usize;
+        let mut stats = Stats::new();
         for y in inner.y0..inner.y1 {
             for x in inner.x0..inner.x1 {
                 let i = y * w + x;
@@ -551,28 +544,60 @@ impl Preprocess {
                 out.depth_m[i] = z;
                 let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
                 out.points[i] = p;
-                sum[0] += p[0] as f64;
-                sum[1] += p[1] as f64;
-                sum[2] += p[2] as f64;
-                count += 1;
-                roi.x0 = roi.x0.min(x);
-                roi.x1 = roi.x1.max(x + 1);
-                roi.y0 = roi.y0.min(y);
-                roi.y1 = roi.y1.max(y + 1);
+                stats.add(x, y, p);
             }
         }
         out.dirty = inner;
-        if count == 0 {
+        stats.store(out);
+    }
+}
+
+/// Box, count and centroid of foreground pixels, accumulated as they are found.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Stats {
+    roi: Roi,
+    sum: [f64; 3],
+    count: usize,
+}
+
+impl Stats {
+    pub(crate) fn new() -> Stats {
+        Stats {
+            roi: Roi {
+                x0: usize::MAX,
+                y0: usize::MAX,
+                x1: 0,
+                y1: 0,
+            },
+            sum: [0.0; 3],
+            count: 0,
+        }
+    }
+
+    #[inline]
+    pub(crate) fn add(&mut self, x: usize, y: usize, p: [f32; 3]) {
+        self.sum[0] += p[0] as f64;
+        self.sum[1] += p[1] as f64;
+        self.sum[2] += p[2] as f64;
+        self.count += 1;
+        self.roi.x0 = self.roi.x0.min(x);
+        self.roi.x1 = self.roi.x1.max(x + 1);
+        self.roi.y0 = self.roi.y0.min(y);
+        self.roi.y1 = self.roi.y1.max(y + 1);
+    }
+
+    /// Sets `fg`'s box, count and centroid (empty ones without pixels).
+    pub(crate) fn store(self, fg: &mut Foreground) {
+        if self.count == 0 {
+            fg.roi = Roi::default();
+            fg.count = 0;
+            fg.centroid = [0.0; 3];
             return;
         }
-        out.roi = roi;
-        out.count = count;
-        let n = count as f64;
-        out.centroid = [
-            (sum[0] / n) as f32,
-            (sum[1] / n) as f32,
-            (sum[2] / n) as f32,
-        ];
+        let n = self.count as f64;
+        fg.roi = self.roi;
+        fg.count = self.count;
+        fg.centroid = self.sum.map(|v| (v / n) as f32);
     }
 }
 

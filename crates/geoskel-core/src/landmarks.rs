@@ -47,8 +47,10 @@ pub struct LandmarkConfig {
     pub side_margin_m: f32,
     /// The head's region joins the body within 1.5 × this of the midline, a hand's
     /// region beyond it (at a shoulder); a label attaching on the other side of
-    /// that line pays the side penalty, metres. 0 turns the check off. Default
-    /// 0.07 (the neck's half-width is about 0.035 × height).
+    /// that line pays the side penalty (a hand: is not matched at all), metres. 0
+    /// turns the check off. Default 0.04 (measured: on the real recordings 0.07
+    /// gives 152 mm joint error, 0.04 156 mm, off 162 mm; 0.07 loses the hand
+    /// sweeping over the chest of the 1.50 m synthetic body, 84% vs 100%).
     pub neck_half_width_m: f32,
     /// A label's candidate must lie within its limb's reach of where the limb joined
     /// the body in the last fit, plus this for the body's motion since, metres. 0
@@ -87,7 +89,7 @@ impl Default for LandmarkConfig {
             head_gate_max_m: 0.35,
             side_penalty_m: 0.6,
             side_margin_m: 0.04,
-            neck_half_width_m: 0.07,
+            neck_half_width_m: 0.04,
             reach_slack_m: 0.15,
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,

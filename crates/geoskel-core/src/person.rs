@@ -168,8 +168,10 @@ impl PersonSelect {
             }
         }
         self.last_parts = n_parts;
-        if overflow || n_parts == 0 {
-            // Too many parts to tell apart (or only specks): leave the frame as it is.
+        if overflow || n_parts <= 1 {
+            // One part (specks around it are the sensor's: the depth edges of a
+            // structured-light camera fall apart) or too many to tell apart: leave
+            // the frame as it is.
             return;
         }
         // The chosen part: among those large enough for a person, the one nearest
@@ -215,7 +217,10 @@ impl PersonSelect {
                 })
                 .unwrap_or(0),
         };
-        let keep_box = self.parts[chosen].roi;
+        // (Specks within a tenth of the box's size of it stay too.)
+        let b = self.parts[chosen].roi;
+        let (mx, my) = ((b.x1 - b.x0) / 10 + 1, (b.y1 - b.y0) / 10 + 1);
+        let keep_box = b.expanded(mx.max(my), w, fg.height);
         // Small parts touching the person's box stay (a hand parted from its arm
         // by a depth step).
         let keep = |i: usize, p: &Part| {

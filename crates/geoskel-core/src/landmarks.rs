@@ -168,21 +168,22 @@ impl ComponentScratch {
         }
     }
     fn next_sweep(&mut self) -> u32 {
-        self.sweep = self.sweep.wrapping_add(1);
-        if self.sweep == 0 {
-            self.swept.fill(0);
-            self.sweep = 1;
-        }
-        self.sweep
+        next_stamp(&mut self.sweep, &mut self.swept)
     }
     fn next_pass(&mut self) -> u32 {
-        self.pass = self.pass.wrapping_add(1);
-        if self.pass == 0 {
-            self.stamp.fill(0);
-            self.pass = 1;
-        }
-        self.pass
+        next_stamp(&mut self.pass, &mut self.stamp)
     }
+}
+
+/// The next value of a stamp counter whose `marks` say "seen in this pass"; on
+/// wrap-around the marks are cleared so that no stale one matches.
+fn next_stamp(counter: &mut u32, marks: &mut [u32]) -> u32 {
+    *counter = counter.wrapping_add(1);
+    if *counter == 0 {
+        marks.fill(0);
+        *counter = 1;
+    }
+    *counter
 }
 
 /// Pixel area in m² of a pixel at depth z: (z / fx)(z / fy).

@@ -333,17 +333,32 @@ fn real(dir: Option<&str>) {
         .filter(|p| p.join("camera.json").exists())
         .collect();
     dirs.sort();
+    if dirs.is_empty() {
+        eprintln!(
+            "evaluate --real: no recording folders (with camera.json) under {}",
+            root.display()
+        );
+        std::process::exit(2);
+    }
     let mut all = Evaluator::default();
-    println!("| recording | frames | tracked | joint error |");
-    println!("|---|---:|---:|---:|");
+    // Per recording, per tracked frame with ground truth: fitted minus true joints.
+    let mut diffs: Vec<Vec<[[f32; 3]; 16]>> = Vec::new();
+    let mut rows = Vec::new();
     for d in &dirs {
-        let rec = Recording::open(d).expect("recording");
+        let rec = match Recording::open(d) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("evaluate --real: {}: {e}", d.display());
+                std::process::exit(2);
+            }
+        };
         let mut t =
             geoskel_core::Tracker::new(config(), *rec.camera(), rec.background()).expect("tracker");
         let mut gt = rec
             .groundtruth_path()
             .map(|p| GroundTruthReader::open(&p).expect("ground truth"));
         let mut ev = Evaluator::default();
+        let mut dv = Vec::new();
         let mut frame = Frame::default();
         let mut pose = geoskel_core::Pose::default();
         for i in 0..rec.len() {
@@ -357,6 +372,11 @@ fn real(dir: Option<&str>) {
             let j = entry.as_ref().and_then(|e| e.joints.as_ref());
             ev.add(&pose, j, None);
             all.add(&pose, j, None);
+            if let (Some(f), Some(g)) = (pose.joints, j) {
+                dv.push(std::array::from_fn(|k| {
+                    std::array::from_fn(|c| f[k][c] - g[k][c])
+                }));
+            }
             if std::env::var_os("GEOSKEL_EVAL_VERBOSE").is_some() {
                 let e = match (pose.joints, j) {
                     (Some(f), Some(g)) => {
@@ -380,20 +400,70 @@ fn real(dir: Option<&str>) {
                 );
             }
         }
-        println!(
-            "| {} | {} | {:.1}% | {:.1} mm |",
-            d.file_name().unwrap().to_string_lossy(),
+        rows.push((
+            d.file_name().unwrap().to_string_lossy().to_string(),
             ev.frames,
-            100.0 * ev.tracked_fraction(),
-            1000.0 * ev.mean_joint_error()
+            ev.tracked_fraction(),
+            ev.mean_joint_error(),
+        ));
+        diffs.push(dv);
+    }
+    // The ground truth's joints follow the SDK's conventions, not ours (its head
+    // sits higher, its hips higher and nearer the surface): the error once each
+    // joint's mean offset is removed, that offset taken from the *other* recordings
+    // (leave one out), so that no recording is corrected with its own truth.
+    let sum_of = |v: &[[[f32; 3]; 16]]| {
+        let mut s = [[0.0f64; 3]; 16];
+        for d in v {
+            for k in 0..16 {
+                for c in 0..3 {
+                    s[k][c] += d[k][c] as f64;
+                }
+            }
+        }
+        s
+    };
+    let total = sum_of(&diffs.concat());
+    let n_total: usize = diffs.iter().map(Vec::len).sum();
+    let mut corrected_all = (0.0f64, 0usize);
+    let corrected: Vec<f64> = diffs
+        .iter()
+        .map(|v| {
+            let own = sum_of(v);
+            let n = (n_total - v.len()).max(1) as f64;
+            let mut e = 0.0f64;
+            for d in v {
+                for k in 0..16 {
+                    let r: f64 = (0..3)
+                        .map(|c| (d[k][c] as f64 - (total[k][c] - own[k][c]) / n).powi(2))
+                        .sum();
+                    e += r.sqrt();
+                }
+            }
+            corrected_all.0 += e;
+            corrected_all.1 += 16 * v.len();
+            e / (16 * v.len()).max(1) as f64
+        })
+        .collect();
+    println!("| recording | frames | tracked | joint error | joint error, SDK offsets removed (leave one out) |");
+    println!("|---|---:|---:|---:|---:|");
+    for (r, c) in rows.iter().zip(&corrected) {
+        println!(
+            "| {} | {} | {:.1}% | {:.1} mm | {:.1} mm |",
+            r.0,
+            r.1,
+            100.0 * r.2,
+            1000.0 * r.3,
+            1000.0 * c
         );
     }
     println!(
-        "| all {} | {} | {:.1}% | {:.1} mm |",
+        "| all {} | {} | {:.1}% | {:.1} mm | {:.1} mm |",
         dirs.len(),
         all.frames,
         100.0 * all.tracked_fraction(),
-        1000.0 * all.mean_joint_error()
+        1000.0 * all.mean_joint_error(),
+        1000.0 * corrected_all.0 / corrected_all.1.max(1) as f64
     );
     println!();
     println!("| joint | mean error | mean offset x | y | z |");

@@ -30,6 +30,21 @@ pub struct FitConfig {
     pub toe_to_ankle_up: f32,
     /// ... and behind it, away from the camera, for feet that point at it (0.11 H).
     pub toe_to_ankle_back: f32,
+    /// Where the leg's cross-section this far up from the foot's tip (along the
+    /// geodesic path) is known, the ankle's depth is taken from it: that section's
+    /// centroid plus `knee_depth`, or the tip's depth where that is farther (a foot
+    /// whose toes the sensor or the background removal lost ends at the ankle, one
+    /// pointing at the camera in front of it), instead of `toe_to_ankle_back`
+    /// (0.16 H; 0 = always `toe_to_ankle_back`; measured: 0.08 H loses 8 mm on the synthetic Kinect step_sideways, 0.16 H gains 1.5 mm there and 1 mm on the real recordings).
+    pub ankle_section_up: f32,
+    /// Weight of the torso's facing measured on the depth image (the surface normal
+    /// of the points within `facing_torso_dist` of the centre, geodesically, above
+    /// and below it): the shoulders and the hips are turned into the plane it is
+    /// normal to, per m² of their line's component along it (a target costs 1 per
+    /// m²). 0 turns it off. Default 1.
+    pub facing_weight: f32,
+    /// Geodesic reach of the torso from the centre, fraction of height. Default 0.25.
+    pub facing_torso_dist: f32,
     /// A limb with neither its tip nor its middle joint (elbow, knee) observed
     /// relaxes toward the rest pose (arms hanging, legs straight) at this rate, per
     /// second (the fraction of the way per frame is this over the frame rate), so
@@ -51,6 +66,9 @@ impl Default for FitConfig {
             spine_depth: 0.058,
             toe_to_ankle_up: 0.02,
             toe_to_ankle_back: 0.11,
+            ankle_section_up: 0.16,
+            facing_weight: 1.0,
+            facing_torso_dist: 0.25,
             unobserved_relax_per_s: 2.0,
             reject_residual_m: 0.15,
         }
@@ -72,11 +90,13 @@ fn along(p: [f32; 3], d: [f64; 3], s: f64) -> [f64; 3] {
     ]
 }
 
-/// The joint targets of one frame's landmarks.
+/// The joint targets of one frame's landmarks; `shins`: per foot (left, right) the
+/// leg's cross-section `ankle_section_up` above its tip, where known.
 pub fn targets(
     config: &FitConfig,
     m: &BodyMeasures,
     lm: &[Option<[f32; 3]>; 11],
+    shins: &[Option<[f32; 3]>; 2],
 ) -> [Option<[f64; 3]>; 16] {
     let h = m.height_m as f64;
     let mut t = [None; 16];
@@ -123,7 +143,7 @@ pub fn targets(
             t[jh] = Some(q);
         }
     }
-    for (foot, knee, jf, jk) in [
+    for (side, (foot, knee, jf, jk)) in [
         (
             Landmark::LeftFoot,
             Landmark::LeftKnee,
@@ -136,16 +156,19 @@ pub fn targets(
             joint::RIGHT_FOOT,
             joint::RIGHT_KNEE,
         ),
-    ] {
+    ]
+    .into_iter()
+    .enumerate()
+    {
         if let Some(p) = g(knee) {
             t[jk] = Some(along(p, ray(p), k(config.knee_depth)));
         }
         if let Some(p) = g(foot) {
-            t[jf] = Some([
-                p[0] as f64,
-                p[1] as f64 - k(config.toe_to_ankle_up),
-                p[2] as f64 + k(config.toe_to_ankle_back),
-            ]);
+            let z = match (shins[side], on && config.ankle_section_up > 0.0) {
+                (Some(s), true) => (s[2] as f64 + k(config.knee_depth)).max(p[2] as f64),
+                _ => p[2] as f64 + k(config.toe_to_ankle_back),
+            };
+            t[jf] = Some([p[0] as f64, p[1] as f64 - k(config.toe_to_ankle_up), z]);
         }
     }
     if let Some(p) = g(Landmark::Chest) {

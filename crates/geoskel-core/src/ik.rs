@@ -61,12 +61,32 @@ pub struct IkReport {
     pub rms_m: f64,
 }
 
+/// An observed facing: the line from joint `a` to joint `b` (the shoulders, say)
+/// should lie in the plane normal to `normal` (the torso's surface normal measured
+/// on the depth image), with `weight` per m² of `normal · (p_b − p_a)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Facing {
+    /// First joint.
+    pub a: usize,
+    /// Second joint.
+    pub b: usize,
+    /// Unit normal, camera frame.
+    pub normal: [f64; 3],
+    /// Weight.
+    pub weight: f64,
+}
+
+/// At most this many facing constraints per fit.
+pub const MAX_FACINGS: usize = 2;
+
 /// The solver: the model and every buffer the fit needs.
 pub struct IkSolver {
     model: SkeletonModel,
     config: IkConfig,
     kin: Kinematics,
+    facings: [Option<Facing>; MAX_FACINGS],
     jac: Vec<f64>,
+    jac_b: Vec<f64>,
     /// Normal matrix (symmetric, both triangles).
     h: Vec<f64>,
     /// Its damped copy, factored in place.
@@ -101,7 +121,9 @@ impl IkSolver {
         let req = cholesky_in_place_scratch::<f64>(d, Par::Seq, Default::default());
         IkSolver {
             kin: model.kinematics(),
+            facings: [None; MAX_FACINGS],
             jac: vec![0.0; 3 * d],
+            jac_b: vec![0.0; 3 * d],
             h: vec![0.0; d * d],
             factor: vec![0.0; d * d],
             g: vec![0.0; d],
@@ -128,6 +150,18 @@ impl IkSolver {
     /// The kinematics of the last fitted pose.
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin
+    }
+
+    /// Facing constraints for the following fits (`None`: none), kept until changed.
+    pub fn set_facings(&mut self, facings: [Option<Facing>; MAX_FACINGS]) {
+        self.facings = facings;
+    }
+
+    /// The residual `normal · (p_b − p_a)` of facing `f` at the current kinematics.
+    fn facing_residual(&self, f: &Facing) -> f64 {
+        let pa = self.kin.pos[self.model.joint_node(f.a)];
+        let pb = self.kin.pos[self.model.joint_node(f.b)];
+        (0..3).map(|c| f.normal[c] * (pb[c] - pa[c])).sum()
     }
 
     fn limit_residual(&self, j: usize, q: f64) -> (f64, f64) {
@@ -173,6 +207,9 @@ impl IkSolver {
                 sq += d2;
                 n += 1.0;
             }
+        }
+        for f in self.facings.iter().flatten() {
+            c += f.weight * self.facing_residual(f).powi(2);
         }
         for j in 0..q.len() {
             c += self.prior_weight(j) * (q[j] - q_prev[j]).powi(2);
@@ -283,6 +320,33 @@ impl IkSolver {
                 }
             }
         }
+        for k in 0..MAX_FACINGS {
+            let Some(f) = self.facings[k] else { continue };
+            let r = self.facing_residual(&f);
+            let (na, nb) = (self.model.joint_node(f.a), self.model.joint_node(f.b));
+            let (pa, pb) = (self.kin.pos[na], self.kin.pos[nb]);
+            self.model.point_jacobian(&self.kin, na, pa, &mut self.jac);
+            self.model
+                .point_jacobian(&self.kin, nb, pb, &mut self.jac_b);
+            // The residual's gradient row, into the first row of `jac`.
+            for a in 0..d {
+                let mut v = 0.0;
+                for c in 0..3 {
+                    v += f.normal[c] * (self.jac_b[c * d + a] - self.jac[c * d + a]);
+                }
+                self.jac[a] = v;
+            }
+            for a in 0..d {
+                let ja = self.jac[a];
+                if ja == 0.0 {
+                    continue;
+                }
+                self.g[a] += f.weight * ja * r;
+                for b in a..d {
+                    self.h[a * d + b] += f.weight * ja * self.jac[b];
+                }
+            }
+        }
         for a in 0..d {
             let pw = self.prior_weight(a);
             self.h[a * d + a] += pw;
@@ -388,6 +452,68 @@ mod tests {
             t[j] = Some(k.pos[m.joint_node(j)]);
         }
         t
+    }
+
+    /// The gradient of the normal equations (with facings, targets, prior and limit
+    /// penalty) is half the objective's, by central differences.
+    #[test]
+    fn facing_gradient_matches_finite_differences() {
+        let m = SkeletonModel::default_body();
+        let mut s = IkSolver::new(m.clone(), IkConfig::default());
+        let mut r = rng(7);
+        for _ in 0..5 {
+            let q = random_pose(&m, &mut r);
+            let prev = random_pose(&m, &mut r);
+            let t = targets_of(&m, &prev, &[HEAD, LEFT_HAND, SPINE]);
+            let n = [r() - 0.5, r() - 0.5, -1.0];
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            let n = [n[0] / l, n[1] / l, n[2] / l];
+            s.set_facings([
+                Some(Facing {
+                    a: LEFT_SHOULDER,
+                    b: RIGHT_SHOULDER,
+                    normal: n,
+                    weight: 1.5,
+                }),
+                Some(Facing {
+                    a: LEFT_HIP,
+                    b: RIGHT_HIP,
+                    normal: [0.0, 0.0, -1.0],
+                    weight: 0.7,
+                }),
+            ]);
+            let w = [1.0; 16];
+            s.cost(&q, &prev, &t, &w);
+            s.normal_equations(&q, &prev, &t, &w);
+            let g = s.g.clone();
+            for a in 0..m.dofs() {
+                let h = 1e-6;
+                let mut qp = q.clone();
+                qp[a] += h;
+                let mut qm = q.clone();
+                qm[a] -= h;
+                let fd = (s.cost(&qp, &prev, &t, &w).0 - s.cost(&qm, &prev, &t, &w).0) / (2.0 * h);
+                assert!(
+                    (0.5 * fd - g[a]).abs() < 1e-5 * (1.0 + g[a].abs()),
+                    "dof {a}: {} vs {}",
+                    0.5 * fd,
+                    g[a]
+                );
+            }
+            // And the fit turns the shoulders into the plane.
+            let mut q2 = q.clone();
+            s.set_facings([
+                Some(Facing {
+                    a: LEFT_SHOULDER,
+                    b: RIGHT_SHOULDER,
+                    normal: n,
+                    weight: 100.0,
+                }),
+                None,
+            ]);
+            s.solve(&t, &w, &q, &mut q2);
+            assert!(s.facing_residual(&s.facings[0].unwrap()).abs() < 0.01);
+        }
     }
 
     #[test]

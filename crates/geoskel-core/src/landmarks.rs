@@ -56,6 +56,15 @@ pub struct LandmarkConfig {
     /// the body in the last fit, plus this for the body's motion since, metres. 0
     /// turns the check off. Default 0.15.
     pub reach_slack_m: f32,
+    /// A hand candidate whose tip lies within this of the head's expected position
+    /// is not matched: on real sensors at a few metres the head's cap beyond τ often
+    /// comes in two pieces, and the second would otherwise be taken for a hand (a
+    /// hand laid on the crown is missed instead), metres. 0 turns it off.
+    pub head_exclusion_m: f32,
+    /// A hand candidate closer than this to its own shoulder in the last fit is not
+    /// matched: with the forearm joined to the chest (clapping, arms crossed) the
+    /// shoulder's cap can end a region of its own, metres. 0 turns it off.
+    pub hand_min_from_shoulder_m: f32,
     /// Half-width of the geodesic band whose points give a secondary landmark,
     /// metres. Default 0.015.
     pub section_band_m: f32,
@@ -91,6 +100,8 @@ impl Default for LandmarkConfig {
             side_margin_m: 0.04,
             neck_half_width_m: 0.04,
             reach_slack_m: 0.15,
+            head_exclusion_m: 0.15,
+            hand_min_from_shoulder_m: 0.2,
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,
             torso_section_radius_m: 0.15,
@@ -434,6 +445,87 @@ fn split_peaks(
     }
 }
 
+/// The torso's surface normals (towards the camera), above and below the centre's
+/// height: the direction of least spread of the foreground points whose geodesic
+/// distance from the centre is under `max_dist_m` (the torso; limbs in front of it are
+/// geodesically far). `None` for a half with fewer than `min_points`.
+pub fn torso_normals(
+    fg: &Foreground,
+    map: &GeodesicMap,
+    center: [f32; 3],
+    max_dist_m: f32,
+    min_points: usize,
+) -> [Option<[f32; 3]>; 2] {
+    let w = fg.width;
+    let roi = fg.roi;
+    // Per half: count, sums and sums of products, relative to the centre.
+    let mut acc = [[0.0f64; 10]; 2];
+    for y in roi.y0..roi.y1 {
+        let row = y * w;
+        for x in roi.x0..roi.x1 {
+            let j = row + x;
+            let d = map.dist[j];
+            if !(d < max_dist_m) || !fg.is_fg(j) {
+                continue;
+            }
+            let p = fg.points[j];
+            let v = [
+                (p[0] - center[0]) as f64,
+                (p[1] - center[1]) as f64,
+                (p[2] - center[2]) as f64,
+            ];
+            let a = &mut acc[usize::from(v[1] > 0.0)];
+            a[0] += 1.0;
+            a[1] += v[0];
+            a[2] += v[1];
+            a[3] += v[2];
+            a[4] += v[0] * v[0];
+            a[5] += v[0] * v[1];
+            a[6] += v[0] * v[2];
+            a[7] += v[1] * v[1];
+            a[8] += v[1] * v[2];
+            a[9] += v[2] * v[2];
+        }
+    }
+    acc.map(|a| {
+        let n = a[0];
+        if n < min_points.max(3) as f64 {
+            return None;
+        }
+        let m = [a[1] / n, a[2] / n, a[3] / n];
+        let c = |s: f64, i: usize, k: usize| s / n - m[i] * m[k];
+        let cov = nalgebra::Matrix3::new(
+            c(a[4], 0, 0),
+            c(a[5], 0, 1),
+            c(a[6], 0, 2),
+            c(a[5], 0, 1),
+            c(a[7], 1, 1),
+            c(a[8], 1, 2),
+            c(a[6], 0, 2),
+            c(a[8], 1, 2),
+            c(a[9], 2, 2),
+        );
+        let e = nalgebra::SymmetricEigen::new(cov);
+        let (mut k, mut best) = (0, f64::INFINITY);
+        for i in 0..3 {
+            if e.eigenvalues[i] < best {
+                best = e.eigenvalues[i];
+                k = i;
+            }
+        }
+        let v = e.eigenvectors.column(k);
+        // Towards the camera (the centre's viewing ray reversed).
+        let s = if v[0] * center[0] as f64 + v[1] * center[1] as f64 + v[2] * center[2] as f64 > 0.0
+        {
+            -1.0
+        } else {
+            1.0
+        };
+        let out = [(s * v[0]) as f32, (s * v[1]) as f32, (s * v[2]) as f32];
+        out.iter().all(|x| x.is_finite()).then_some(out)
+    })
+}
+
 /// Mean of the foreground points near pixel `node` (within `radius_m` in 3D) whose
 /// geodesic distance lies within `band_m` of the node's: a cross-section of the limb.
 pub fn section_centroid(
@@ -607,6 +699,10 @@ pub fn assign_labels(
 ) -> [Option<usize>; 5] {
     let n = ext.len.min(10);
     let mut cost = [[f32::INFINITY; 10]; 5];
+    let head = {
+        let o = tracks.predicted(0);
+        [center[0] + o[0], center[1] + o[1], center[2] + o[2]]
+    };
     for l in 0..5 {
         let o = tracks.predicted(l);
         let pred = [center[0] + o[0], center[1] + o[1], center[2] + o[2]];
@@ -625,9 +721,13 @@ pub fn assign_labels(
                 continue;
             }
             if let Some((a, r)) = tracks.reach[l] {
-                if norm(sub(e.pos, a)) > r {
+                let d = norm(sub(e.pos, a));
+                if d > r || (l == 1 || l == 2) && d < config.hand_min_from_shoulder_m {
                     continue;
                 }
+            }
+            if (l == 1 || l == 2) && norm(sub(e.pos, head)) < config.head_exclusion_m {
+                continue;
             }
             if c <= g {
                 // Normalised by the gate, so that a label long unseen (wide gate) does

@@ -204,6 +204,8 @@ pub struct Tracker {
     flow_frames: u64,
     /// Per limb: its region's extent beyond τ when last found, metres.
     last_extent: [f32; 4],
+    /// Per foot, the leg's cross-section above its tip this frame (ankle depth).
+    shins: [Option<[f32; 3]>; 2],
     /// Per limb: the longest its region has been seen beyond τ (a straight limb),
     /// metres; 0 before it has been seen.
     full_extent: [f32; 4],
@@ -380,6 +382,7 @@ impl Tracker {
             flow_us: 0,
             flow_frames: 0,
             last_extent: [0.0; 4],
+            shins: [None; 2],
             tip_px: [None; 4],
             tip_motion: [[0.0; 2]; 4],
             full_extent: [0.0; 4],
@@ -874,6 +877,7 @@ impl Tracker {
     }
 
     fn track_landmarks(&mut self, center: [f32; 3], dt_s: f32, out: &mut Pose) {
+        self.shins = [None; 2];
         let Some(m) = self.measures else {
             self.state = TrackState::Calibrating;
             return;
@@ -1334,8 +1338,34 @@ impl Tracker {
     /// fit; on the first frame, the T-pose at the centre).
     fn fit_skeleton(&mut self, out: &mut Pose) {
         let Some(m) = self.measures else { return };
-        let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks);
+        let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks, &self.shins);
         let weights = [1.0f64; 16];
+        let fw = self.config.fit.facing_weight as f64;
+        let facings = match (out.landmarks[Landmark::Center as usize], fw > 0.0) {
+            (Some(c), true) => {
+                let n = crate::landmarks::torso_normals(
+                    &self.fg,
+                    &self.map,
+                    c,
+                    self.config.fit.facing_torso_dist * m.height_m,
+                    50,
+                );
+                let f = |a, b, n: Option<[f32; 3]>| {
+                    n.map(|n| crate::ik::Facing {
+                        a,
+                        b,
+                        normal: n.map(f64::from),
+                        weight: fw,
+                    })
+                };
+                [
+                    f(joint::LEFT_SHOULDER, joint::RIGHT_SHOULDER, n[0]),
+                    f(joint::LEFT_HIP, joint::RIGHT_HIP, n[1]),
+                ]
+            }
+            _ => [None; 2],
+        };
+        self.ik.set_facings(facings);
         if !self.fit_ready {
             self.q.fill(0.0);
             let c = out.landmarks[Landmark::Center as usize].unwrap_or([0.0, 0.0, 2.5]);
@@ -1475,6 +1505,13 @@ impl Tracker {
             if let Some(e) = lab[l] {
                 out.landmarks[lm as usize] = Some(find(e, back, r));
             }
+        }
+        let up = self.config.fit.ankle_section_up * m.height_m;
+        for (s, l) in [3, 4].into_iter().enumerate() {
+            self.shins[s] = match (lab[l], up > 0.0) {
+                (Some(e), true) => Some(find(e, up, r)),
+                _ => None,
+            };
         }
         if let Some(e) = lab[0] {
             let x = &ext.items[e];

@@ -151,6 +151,31 @@ pub enum Error {
         /// Its type.
         kind: String,
     },
+    /// An MCAP recording that cannot be read as the ROS 2 recording FORMATS.md
+    /// describes: what was expected and what came, with the topic and the frame
+    /// (message index on that topic) where known.
+    #[error("{path}{}{}: {message}", topic.as_ref().map(|t| format!(", topic {t}")).unwrap_or_default(), frame.map(|f| format!(", message {f}")).unwrap_or_default())]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The topic, where one is concerned.
+        topic: Option<String>,
+        /// The message's index on that topic (0-based), where one is concerned.
+        frame: Option<u64>,
+        /// What went wrong, as expected versus found.
+        message: String,
+    },
+    /// An MCAP file that ends early (a recording cut off, or a file still being
+    /// written): everything before is read.
+    #[error("{path}: the file ends early, after {messages} messages ({message})")]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Messages read before the end.
+        messages: u64,
+        /// The reader's message.
+        message: String,
+    },
     /// A configuration value is out of range.
     #[error("config `{field}` must be {expected}, got {got}")]
     Config {

@@ -151,7 +151,8 @@ fn failures_exit_nonzero_with_a_message() {
     assert_eq!(o.status.code(), Some(1));
     let e = String::from_utf8(o.stderr).unwrap();
     assert!(
-        e.contains("/nonexistent/rec") && e.contains("missing recording folder"),
+        e.contains("/nonexistent/rec")
+            && e.contains("missing recording (expected a recording folder or an .mcap file)"),
         "{e}"
     );
 
@@ -164,7 +165,7 @@ fn failures_exit_nonzero_with_a_message() {
     assert!(String::from_utf8(o.stderr).unwrap().contains(".jsonl"));
 
     let o = track().arg("--no-such-flag").output().unwrap();
-    assert!(!o.status.success());
+    assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
@@ -204,4 +205,137 @@ fn a_bad_body_model_is_refused_with_the_joint_named() {
         .unwrap()
         .success());
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+fn bin(name: &str) -> Command {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    Command::new(dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX)))
+}
+
+fn json_summary(args: &[&std::ffi::OsStr]) -> serde_json::Value {
+    let o = track().args(args).arg("--json").arg("-q").output().unwrap();
+    assert!(
+        o.status.success(),
+        "track {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Folder -> MCAP -> folder keeps every pixel and stamp; tracking the MCAP (with
+/// its background topic) gives the folder's poses.
+#[test]
+fn convert_round_trip_and_mcap_tracking_match_the_folder() {
+    let mcap = tmp("rt.mcap");
+    let back = tmp("rt-folder");
+    let src = fixture("tof_average_wave");
+    assert!(bin("convert")
+        .arg(&src)
+        .arg(&mcap)
+        .status()
+        .unwrap()
+        .success());
+    assert!(bin("convert")
+        .arg(&mcap)
+        .arg(&back)
+        .args(["--background-topic", "/camera/camera/depth/background"])
+        .status()
+        .unwrap()
+        .success());
+    for name in ["000000.png", "000049.png"] {
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        geoskel_core::io::read_png_u16(&src.join("depth").join(name), &mut a).unwrap();
+        geoskel_core::io::read_png_u16(&back.join("depth").join(name), &mut b).unwrap();
+        assert_eq!(a, b, "{name}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(src.join("timestamps.txt")).unwrap(),
+        std::fs::read_to_string(back.join("timestamps.txt")).unwrap()
+    );
+    let a = tmp("rt-a.jsonl");
+    let b = tmp("rt-b.jsonl");
+    for (input, out, extra) in [
+        (&src, &a, vec![]),
+        (
+            &mcap,
+            &b,
+            vec!["--background-topic", "/camera/camera/depth/background"],
+        ),
+    ] {
+        let st = track()
+            .arg(input)
+            .arg("--out")
+            .arg(out)
+            .args(["--no-timings", "-q"])
+            .args(extra)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+    assert_eq!(
+        std::fs::read_to_string(&a).unwrap(),
+        std::fs::read_to_string(&b).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&back);
+    for f in [&mcap, &a, &b] {
+        let _ = std::fs::remove_file(f);
+    }
+}
+
+/// A ten-minute recording at 30 fps (the ToF fixture looped, 18,000 frames, no
+/// intensity) is streamed in constant memory: its peak resident memory is that of a
+/// one-minute one, within 8 MB. Prints both.
+#[test]
+fn ten_minutes_at_30_fps_in_constant_memory() {
+    let folder = tmp("loop-folder");
+    let src = fixture("tof_average_wave");
+    // The fixture without its intensity, at 30 fps.
+    std::fs::create_dir_all(folder.join("depth")).unwrap();
+    for e in std::fs::read_dir(src.join("depth")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), folder.join("depth").join(e.file_name())).unwrap();
+    }
+    std::fs::copy(src.join("background.png"), folder.join("background.png")).unwrap();
+    let mut cam: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(src.join("camera.json")).unwrap()).unwrap();
+    cam["fps"] = 30.0.into();
+    std::fs::write(folder.join("camera.json"), cam.to_string()).unwrap();
+    let n = std::fs::read_dir(folder.join("depth")).unwrap().count();
+    let mut rss = Vec::new();
+    for minutes in [1usize, 10] {
+        let repeat = (minutes * 60 * 30).div_ceil(n);
+        let mcap = tmp(&format!("loop-{minutes}.mcap"));
+        assert!(bin("convert")
+            .arg(&folder)
+            .arg(&mcap)
+            .args(["--repeat", &repeat.to_string()])
+            .status()
+            .unwrap()
+            .success());
+        let s = json_summary(&[
+            mcap.as_os_str(),
+            "--background-topic".as_ref(),
+            "/camera/camera/depth/background".as_ref(),
+        ]);
+        let _ = std::fs::remove_file(&mcap);
+        assert_eq!(s["frames"].as_u64().unwrap() as usize, repeat * n);
+        let kb = s["peak_rss_kb"].as_u64().unwrap();
+        eprintln!(
+            "{minutes} min ({} frames, {:.0} s of tracking): peak RSS {:.1} MB, tracked {:.1}%",
+            repeat * n,
+            s["wall_time_s"].as_f64().unwrap(),
+            kb as f64 / 1024.0,
+            100.0 * s["tracked_fraction"].as_f64().unwrap()
+        );
+        rss.push(kb);
+    }
+    let _ = std::fs::remove_dir_all(&folder);
+    assert!(
+        rss[1] <= rss[0] + 8 * 1024,
+        "peak RSS grew with the recording: {} kB for 1 min, {} kB for 10 min",
+        rss[0],
+        rss[1]
+    );
 }

@@ -1,4 +1,4 @@
-//! `synth`: renders synthetic recordings (folders of FORMATS.md).
+//! `synth`: renders synthetic recordings (folders of FORMATS.md, or ROS 2 MCAP).
 
 use clap::Parser;
 use geoskel_core::synth::{
@@ -7,13 +7,17 @@ use geoskel_core::synth::{
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Render a synthetic person performing a scripted motion into a recording folder.
+/// Render a synthetic person performing a scripted motion into a recording folder, or
+/// into a ROS 2 MCAP file when OUT ends in .mcap (realsense-ros's topics; the empty
+/// scene on /camera/camera/depth/background; no ground truth).
 ///
-/// Example: synth --profile tof --body average --motion wave --frames 60 out/tof_wave
+/// Examples:
+///   synth --profile tof --body average --motion wave --frames 60 out/tof_wave
+///   synth --profile kinect --motion punch out/kinect_punch.mcap
 #[derive(Parser, Debug)]
-#[command(name = "synth", version)]
+#[command(name = "synth", version, verbatim_doc_comment)]
 struct Args {
-    /// Output folder (created).
+    /// Output folder (created), or an .mcap file.
     out: PathBuf,
     /// Camera profile: kinect or tof.
     #[arg(long, default_value = "kinect")]
@@ -71,7 +75,12 @@ fn main() -> ExitCode {
     let mut scene = Scene::new(profile, body, motion);
     scene.seed = a.seed;
     let frames = a.frames.unwrap_or_else(|| scene.default_frames());
-    match write_recording_with(&scene, frames, &a.out, intensity) {
+    let written = if a.out.extension().and_then(|e| e.to_str()) == Some("mcap") {
+        geoskel_core::synth::write_mcap(&scene, frames, &a.out, intensity)
+    } else {
+        write_recording_with(&scene, frames, &a.out, intensity)
+    };
+    match written {
         Ok(r) => {
             println!("wrote {} frames to {}", r.frames, a.out.display());
             ExitCode::SUCCESS

@@ -35,6 +35,8 @@ pub struct Frame {
     pub index: usize,
     /// Time stamp, nanoseconds.
     pub stamp_ns: i64,
+    /// When it was logged (MCAP log time), nanoseconds; the stamp for folders.
+    pub log_time_ns: i64,
     /// Depth in the camera's units, row major.
     pub depth: Vec<u16>,
     /// Intensity, if the recording has it.
@@ -202,6 +204,7 @@ impl Recording {
         check_size(&path, &self.camera, w, h)?;
         frame.index = index;
         frame.stamp_ns = self.stamp_ns(index);
+        frame.log_time_ns = frame.stamp_ns;
         frame.intensity = if self.has_intensity {
             let ipath = self.root.join("intensity").join(name);
             let img = decode(&ipath)?;

@@ -1,12 +1,18 @@
 //! Reading and writing the formats of FORMATS.md: recording folders, ground truth and
 //! the JSON Lines pose stream.
 
+pub mod cdr;
 mod folder;
 mod groundtruth;
+pub mod mcap_in;
+pub mod mcap_out;
 mod posestream;
+pub mod ros;
 
 pub use folder::{Frame, IntensityBuf, Recording};
 pub use groundtruth::{GroundTruth, GroundTruthReader, EXTREMITY_NAMES};
+pub use mcap_in::{list_topics, McapFrames, McapRecording, TopicInfo, TopicSelect};
+pub use mcap_out::{DepthMcapWriter, PoseMcapWriter};
 pub use posestream::{write_pose_line, PoseStreamOptions};
 
 use crate::error::{Error, Result};
@@ -121,4 +127,27 @@ pub fn write_png_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Res
 /// Writes an 8-bit RGB PNG.
 pub fn write_png_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<()> {
     write_png::<image::Rgb<u8>>(path, width, height, data)
+}
+
+/// A background from frames of the empty scene: per pixel, the median of the frames'
+/// measurements (0 = none is ignored; 0 where no frame has one).
+pub fn median_background(frames: &[Vec<u16>]) -> Vec<u16> {
+    let n = frames.first().map_or(0, Vec::len);
+    let mut vals = Vec::with_capacity(frames.len());
+    (0..n)
+        .map(|i| {
+            vals.clear();
+            vals.extend(
+                frames
+                    .iter()
+                    .filter_map(|f| f.get(i).copied())
+                    .filter(|&v| v > 0),
+            );
+            if vals.is_empty() {
+                return 0;
+            }
+            vals.sort_unstable();
+            vals[vals.len() / 2]
+        })
+        .collect()
 }

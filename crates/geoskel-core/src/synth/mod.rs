@@ -21,4 +21,6 @@ mod write;
 pub use body::{BodyShape, Skeleton};
 pub use motion::{BodyPose, Limb, Motion};
 pub use render::{CameraProfile, IntensityImage, RenderedFrame, Scene};
-pub use write::{write_recording, write_recording_with, IntensityFormat, SynthRecording};
+pub use write::{
+    write_mcap, write_recording, write_recording_with, IntensityFormat, SynthRecording,
+};

@@ -123,3 +123,53 @@ pub fn write_recording_with(
         .map_err(|e| Error::io(dir.join("groundtruth.jsonl"), e))?;
     Ok(SynthRecording { frames })
 }
+
+/// Renders `frames` frames of `scene` into a ROS 2 MCAP file at `path` (realsense-ros's
+/// topic names: depth 16UC1 on `/camera/camera/depth/image_rect_raw`, its CameraInfo,
+/// intensity on `/camera/camera/infra1/image_rect_raw`, the empty scene once on
+/// `/camera/camera/depth/background`), zstd-compressed chunks. The ground truth stays
+/// out (write a folder for it).
+pub fn write_mcap(
+    scene: &Scene,
+    frames: usize,
+    path: &Path,
+    intensity: IntensityFormat,
+) -> Result<SynthRecording> {
+    use crate::io::{DepthMcapWriter, IntensityBuf};
+    let k = scene.profile.intrinsics();
+    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    let err = |e: mcap::McapError| Error::io(path, std::io::Error::other(e.to_string()));
+    let mut w = DepthMcapWriter::new(
+        std::io::BufWriter::new(file),
+        &k,
+        crate::io::mcap_out::DEFAULT_NAMESPACE,
+    )
+    .map_err(err)?;
+    let bg = scene.render_background();
+    w.write_background(0, &bg.depth).map_err(err)?;
+    for i in 0..frames {
+        let f = scene.render(i);
+        let stamp = (i as f64 * 1e9 / k.fps).round() as i64;
+        let buf = match (intensity, f.intensity) {
+            (IntensityFormat::None, _) => None,
+            (IntensityFormat::Native, IntensityImage::Rgb8(v)) => Some(IntensityBuf::Rgb8(v)),
+            (IntensityFormat::Native, IntensityImage::Gray16(v)) => Some(IntensityBuf::Gray16(v)),
+            (IntensityFormat::Gray8, IntensityImage::Rgb8(v)) => Some(IntensityBuf::Gray8(
+                v.chunks_exact(3)
+                    .map(|c| {
+                        (0.299 * c[0] as f32 + 0.587 * c[1] as f32 + 0.114 * c[2] as f32).round()
+                            as u8
+                    })
+                    .collect(),
+            )),
+            (IntensityFormat::Gray8, IntensityImage::Gray16(v)) => Some(IntensityBuf::Gray8(
+                v.iter().map(|&a| (a >> 8) as u8).collect(),
+            )),
+        };
+        w.write_frame(stamp, &f.depth, buf.as_ref()).map_err(err)?;
+    }
+    let mut inner = w.finish().map_err(err)?;
+    use std::io::Write;
+    inner.flush().map_err(|e| Error::io(path, e))?;
+    Ok(SynthRecording { frames })
+}

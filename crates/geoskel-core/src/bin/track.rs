@@ -500,13 +500,19 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
             last_progress = Instant::now();
             let done = eval.frames;
             let fps = done as f64 / started.elapsed().as_secs_f64().max(1e-9);
-            match total {
-                Some(t) => eprint!(
-                    "\r  frame {done}/{t} ({:.0}%), {fps:.0} frames/s   ",
-                    100.0 * done as f64 / t.max(1) as f64
-                ),
-                None => eprint!("\r  frame {done}, {fps:.0} frames/s   "),
-            }
+            let frac = match (&src, total) {
+                (Source::Mcap(f), _) => f.progress(),
+                (_, Some(t)) => done as f64 / t.max(1) as f64,
+                _ => 0.0,
+            };
+            let bar: String = (0..30)
+                .map(|i| if (i as f64) < frac * 30.0 { '#' } else { '.' })
+                .collect();
+            eprint!(
+                "\r  [{bar}] {:3.0}%  frame {done}{}  {fps:.0} frames/s ",
+                100.0 * frac,
+                total.map(|t| format!("/{t}")).unwrap_or_default()
+            );
         }
     }
     if progress {

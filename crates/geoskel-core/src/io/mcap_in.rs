@@ -49,7 +49,28 @@ pub struct TopicInfo {
     pub time_ns: (u64, u64),
 }
 
-fn open_stream(path: &Path) -> Result<mcap::io::MessageReader<BufReader<std::fs::File>>> {
+/// A file that counts the bytes read from it (for progress).
+struct Counted {
+    file: std::fs::File,
+    read: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl std::io::Read for Counted {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.file.read(buf)?;
+        self.read
+            .fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+type Stream = mcap::io::MessageReader<BufReader<Counted>>;
+
+fn open_stream(path: &Path) -> Result<Stream> {
+    Ok(open_counted(path)?.0)
+}
+
+fn open_counted(path: &Path) -> Result<(Stream, std::sync::Arc<std::sync::atomic::AtomicU64>)> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut magic = [0u8; 8];
     use std::io::Read;
@@ -70,10 +91,15 @@ fn open_stream(path: &Path) -> Result<mcap::io::MessageReader<BufReader<std::fs:
         });
     }
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    Ok(mcap::io::MessageReader::new(BufReader::with_capacity(
-        1 << 16,
+    let read = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let counted = Counted {
         file,
-    )))
+        read: read.clone(),
+    };
+    Ok((
+        mcap::io::MessageReader::new(BufReader::with_capacity(1 << 16, counted)),
+        read,
+    ))
 }
 
 fn mcap_error(path: &Path, messages: u64, e: mcap::McapError) -> Error {
@@ -595,9 +621,13 @@ impl McapRecording {
 
     /// The frames, from the start of the file.
     pub fn frames(&self) -> Result<McapFrames> {
+        let (reader, bytes_read) = open_counted(&self.path)?;
+        let file_len = std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0);
         Ok(McapFrames {
             rec: self.clone_meta(),
-            reader: open_stream(&self.path)?,
+            reader,
+            bytes_read,
+            file_len,
             messages: 0,
             depth_index: 0,
             intensity_index: 0,
@@ -633,7 +663,9 @@ struct Pending {
 /// The frames of an MCAP recording, streamed in file order.
 pub struct McapFrames {
     rec: McapRecording,
-    reader: mcap::io::MessageReader<BufReader<std::fs::File>>,
+    reader: Stream,
+    bytes_read: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    file_len: u64,
     messages: u64,
     depth_index: usize,
     intensity_index: u64,
@@ -651,6 +683,15 @@ impl McapFrames {
     /// Messages read so far (all topics).
     pub fn messages(&self) -> u64 {
         self.messages
+    }
+
+    /// The fraction of the file read so far, 0 to 1 (for progress).
+    pub fn progress(&self) -> f64 {
+        let r = self.bytes_read.load(std::sync::atomic::Ordering::Relaxed);
+        if self.file_len == 0 {
+            return 1.0;
+        }
+        (r as f64 / self.file_len as f64).min(1.0)
     }
 
     /// The next frame into `frame`; `Ok(false)` at the end. `on_message` sees every

@@ -1,13 +1,28 @@
 #!/usr/bin/env bash
-# Every test: the Rust workspace, then the Python suites (the official `mcap` and
-# `mcap-ros2-support` readers against `track`), in a venv under target/ created on
-# first use.
+# Every test: the Rust workspace, then Python: the package installed with pip into a
+# fresh venv under target/ and its pytest suite, the stub checked with
+# mypy.stubtest, the MCAP tests with the official `mcap` readers, and the example.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+root="$PWD"
 cargo test --release --workspace
-venv=target/venv
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-fi
-"$venv/bin/pip" install -q --disable-pip-version-check -r tests/python/requirements.txt
-TRACK="$PWD/target/release/track" "$venv/bin/python" -m pytest -q tests/python
+
+echo "== Python: a fresh venv, pip install ./crates/geoskel-py"
+venv="$root/target/venv"
+rm -rf "$venv"
+python3 -m venv "$venv"
+py="$venv/bin/python"
+"$py" -m pip install -q --disable-pip-version-check -r tests/python/requirements.txt
+# The wheel's build reuses this target directory (one cargo profile).
+export CARGO_TARGET_DIR="$root/target"
+"$py" -m pip install -q --disable-pip-version-check ./crates/geoskel-py
+# The manylinux wheel, as a release would publish it.
+"$venv/bin/maturin" build --release -q -m crates/geoskel-py/Cargo.toml -o target/wheels
+ls target/wheels/geoskel-*-cp39-abi3-manylinux*.whl
+
+echo "== Python: tests"
+export TRACK="$root/target/release/track"
+(cd /tmp && "$py" -m mypy.stubtest geoskel)
+"$py" -m pytest -q crates/geoskel-py/tests tests/python
+"$py" crates/geoskel-py/examples/track_and_plot.py --out target/joints.png
+"$py" crates/geoskel-py/examples/overhead.py

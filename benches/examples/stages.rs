@@ -1,0 +1,49 @@
+//! Per-stage medians of `Tracker::track` over a tracked synthetic sequence (the
+//! pose's own timings), for profiling: `cargo run --release -p geoskel-benches
+//! --example stages [kinect|tof] [frames] [passes]`.
+
+use geoskel_benches::prepare;
+use geoskel_core::synth::CameraProfile;
+use geoskel_core::Pose;
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let profile = a
+        .first()
+        .and_then(|p| CameraProfile::from_name(p))
+        .unwrap_or(CameraProfile::Kinect);
+    let n: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(30);
+    let passes: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10);
+    let mut p = prepare(profile, n);
+    let mut pose = Pose::default();
+    let mut t: Vec<[u32; 7]> = Vec::new();
+    let mut stamp = 0i64;
+    for _ in 0..passes {
+        for f in &p.frames {
+            stamp += 33_333_333;
+            p.tracker.track(f, None, stamp, &mut pose).unwrap();
+            let s = &pose.timings;
+            t.push([
+                s.preprocess_us,
+                s.graph_us,
+                s.geodesic_us,
+                s.landmarks_us,
+                s.flow_us,
+                s.ik_us,
+                s.total_us,
+            ]);
+        }
+    }
+    let names = ["preprocess", "graph", "geodesic", "landmarks", "flow", "ik", "total"];
+    println!(
+        "{} ({} foreground px), {} frames:",
+        profile.name(),
+        p.foreground,
+        t.len()
+    );
+    for (k, name) in names.iter().enumerate() {
+        let mut v: Vec<u32> = t.iter().map(|x| x[k]).collect();
+        v.sort_unstable();
+        println!("  {name:10} median {:7.3} ms", v[v.len() / 2] as f64 / 1000.0);
+    }
+}

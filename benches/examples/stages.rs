@@ -34,7 +34,15 @@ fn main() {
             ]);
         }
     }
-    let names = ["preprocess", "graph", "geodesic", "landmarks", "flow", "ik", "total"];
+    let names = [
+        "preprocess",
+        "graph",
+        "geodesic",
+        "landmarks",
+        "flow",
+        "ik",
+        "total",
+    ];
     println!(
         "{} ({} foreground px), {} frames:",
         profile.name(),
@@ -44,6 +52,9 @@ fn main() {
     for (k, name) in names.iter().enumerate() {
         let mut v: Vec<u32> = t.iter().map(|x| x[k]).collect();
         v.sort_unstable();
-        println!("  {name:10} median {:7.3} ms", v[v.len() / 2] as f64 / 1000.0);
+        println!(
+            "  {name:10} median {:7.3} ms",
+            v[v.len() / 2] as f64 / 1000.0
+        );
     }
 }

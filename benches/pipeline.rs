@@ -3,7 +3,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use geoskel_benches::prepare;
-use geoskel_core::geodesic::{geodesic_grid, reference, Csr, GeodesicMap, RadixHeap};
+use geoskel_core::geodesic::{
+    geodesic_fast, geodesic_grid, reference, BucketQueue, Csr, GeodesicMap, RadixHeap,
+};
 use geoskel_core::graph::{build_graph, Graph};
 use geoskel_core::preprocess::{median_filter, Roi, SelectionNetwork};
 use geoskel_core::synth::CameraProfile;
@@ -77,6 +79,10 @@ fn graph_and_geodesic(c: &mut Criterion) {
         let mut map = GeodesicMap::new(n);
         g.bench_function(BenchmarkId::new("radix_heap", profile.name()), |b| {
             b.iter(|| geodesic_grid(black_box(&graph), src, &mut heap, &mut map))
+        });
+        let mut queue = BucketQueue::new(n);
+        g.bench_function(BenchmarkId::new("bucket_queue", profile.name()), |b| {
+            b.iter(|| geodesic_fast(black_box(&graph), src, &mut queue, &mut heap, &mut map))
         });
         let csr = Csr::from_grid(&graph);
         g.bench_function(

@@ -168,6 +168,192 @@ impl RadixHeap {
     }
 }
 
+/// A bucket queue (Dial's algorithm with buckets narrower than the lightest edge):
+/// every node of the lowest non-empty bucket already has its final distance, since
+/// improving it would take an edge lighter than the bucket is wide. So the nodes of
+/// a bucket can be settled in any (here: last in, first out) order, and the queue
+/// costs O(1) per push and pop. Buckets live on a ring as long as the heaviest edge
+/// spans; distances equal Dijkstra's bit for bit (the same sums along the same
+/// shortest paths), the settling order agrees with Dijkstra's up to one bucket.
+#[derive(Debug, Clone)]
+pub struct BucketQueue {
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    slot: Vec<u32>,
+    heads: Vec<u32>,
+    ring: usize,
+    inv_width: f32,
+    cur: usize,
+    len: usize,
+}
+
+/// Most buckets on the ring (`heaviest edge / bucket width`); a graph needing more
+/// is run on the radix heap instead.
+pub const MAX_RING: usize = 4096;
+
+impl BucketQueue {
+    /// A queue for nodes `0..capacity`.
+    pub fn new(capacity: usize) -> Self {
+        assert!(capacity < NONE as usize, "bucket queue capacity");
+        BucketQueue {
+            next: vec![NONE; capacity],
+            prev: vec![NONE; capacity],
+            slot: vec![NONE; capacity],
+            heads: vec![NONE; MAX_RING],
+            ring: 1,
+            inv_width: 1.0,
+            cur: 0,
+            len: 0,
+        }
+    }
+
+    /// Sets it up, empty, for edge weights in `[lightest, heaviest]`; false when
+    /// that range needs more than [`MAX_RING`] buckets (or has no positive floor).
+    pub fn reset(&mut self, lightest: f32, heaviest: f32) -> bool {
+        debug_assert!(self.len == 0);
+        // Narrower than the lightest edge by a margin that no rounding of d / width
+        // can eat.
+        let width = lightest * 0.99;
+        if !(width > 0.0 && width.is_finite() && heaviest.is_finite()) {
+            return false;
+        }
+        let ring = (heaviest / width).ceil() as usize + 2;
+        if ring > MAX_RING {
+            return false;
+        }
+        self.heads[..self.ring.max(ring)].fill(NONE);
+        self.ring = ring;
+        self.inv_width = 1.0 / width;
+        self.cur = 0;
+        true
+    }
+
+    #[inline]
+    fn bucket(&self, d: f32) -> usize {
+        ((d * self.inv_width) as usize).max(self.cur)
+    }
+
+    #[inline]
+    fn unlink(&mut self, n: usize) {
+        let (p, x) = (self.prev[n], self.next[n]);
+        if p != NONE {
+            self.next[p as usize] = x;
+        } else {
+            self.heads[self.slot[n] as usize] = x;
+        }
+        if x != NONE {
+            self.prev[x as usize] = p;
+        }
+    }
+
+    /// Inserts `node` at distance `d`, or moves it there if it is queued already
+    /// (`d` lower than before, and not below the bucket being settled).
+    #[inline]
+    pub fn push_or_decrease(&mut self, node: u32, d: f32) {
+        let n = node as usize;
+        if self.slot[n] != NONE {
+            self.unlink(n);
+        } else {
+            self.len += 1;
+        }
+        let s = self.bucket(d) % self.ring;
+        let h = self.heads[s];
+        self.next[n] = h;
+        self.prev[n] = NONE;
+        if h != NONE {
+            self.prev[h as usize] = node;
+        }
+        self.heads[s] = node;
+        self.slot[n] = s as u32;
+    }
+
+    /// Removes and returns a node of the lowest bucket.
+    #[inline]
+    pub fn pop(&mut self) -> Option<u32> {
+        if self.len == 0 {
+            return None;
+        }
+        let mut s = self.cur % self.ring;
+        while self.heads[s] == NONE {
+            self.cur += 1;
+            s = self.cur % self.ring;
+        }
+        let node = self.heads[s];
+        let n = node as usize;
+        let x = self.next[n];
+        self.heads[s] = x;
+        if x != NONE {
+            self.prev[x as usize] = NONE;
+        }
+        self.slot[n] = NONE;
+        self.len -= 1;
+        Some(node)
+    }
+}
+
+/// Geodesic distances from `source` as [`geodesic_grid`] computes them (the same
+/// distances, bit for bit), on the bucket queue where the graph's edge weights allow
+/// it (they always do for depth images: the ring spans δ over the pixel pitch), else
+/// on the radix heap.
+pub fn geodesic_fast(
+    graph: &Graph,
+    source: usize,
+    queue: &mut BucketQueue,
+    heap: &mut RadixHeap,
+    map: &mut GeodesicMap,
+) {
+    let (lo, hi) = graph.weight_range;
+    if graph.edges == 0 || !queue.reset(lo, hi) {
+        geodesic_grid(graph, source, heap, map);
+        return;
+    }
+    let w = graph.width;
+    let roi = graph.roi;
+    for y in roi.y0..roi.y1 {
+        map.dist[y * w + roi.x0..y * w + roi.x1].fill(f32::INFINITY);
+    }
+    map.settled = 0;
+    map.dist[source] = 0.0;
+    map.parent[source] = source as u32;
+    queue.push_or_decrease(source as u32, 0.0);
+    let offsets = graph.offsets;
+    let mut far = 0.0f32;
+    while let Some(u) = queue.pop() {
+        let ui = u as usize;
+        map.order[map.settled] = u;
+        map.settled += 1;
+        let du = map.dist[ui];
+        far = far.max(du);
+        let ws = &graph.weights[ui];
+        for k in 0..8 {
+            let wk = ws[k];
+            if wk == NO_EDGE {
+                continue;
+            }
+            let v = (ui as isize + offsets[k]) as usize;
+            let nd = du + wk;
+            if nd < map.dist[v] {
+                map.dist[v] = nd;
+                map.parent[v] = u;
+                queue.push_or_decrease(v as u32, nd);
+            }
+        }
+        let mut b = graph.bridge_head[ui];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            let v = br.to as usize;
+            let nd = du + br.weight;
+            if nd < map.dist[v] {
+                map.dist[v] = nd;
+                map.parent[v] = u;
+                queue.push_or_decrease(v as u32, nd);
+            }
+            b = br.next;
+        }
+    }
+    map.far = far;
+}
+
 /// Distances and the shortest-path tree of one Dijkstra run on the pixel grid.
 #[derive(Debug, Clone)]
 pub struct GeodesicMap {
@@ -180,6 +366,8 @@ pub struct GeodesicMap {
     pub order: Vec<u32>,
     /// Number of reached pixels.
     pub settled: usize,
+    /// The farthest reached distance.
+    pub far: f32,
 }
 
 impl GeodesicMap {
@@ -190,6 +378,7 @@ impl GeodesicMap {
             parent: vec![0; n],
             order: vec![0; n],
             settled: 0,
+            far: 0.0,
         }
     }
 
@@ -203,7 +392,7 @@ impl GeodesicMap {
         if self.settled == 0 {
             0.0
         } else {
-            self.dist[self.order[self.settled - 1] as usize]
+            self.far
         }
     }
 }
@@ -222,11 +411,13 @@ pub fn geodesic_grid(graph: &Graph, source: usize, heap: &mut RadixHeap, map: &m
     map.parent[source] = source as u32;
     heap.push_or_decrease(source as u32, 0);
     let offsets = graph.offsets;
+    let mut far = 0.0f32;
     while let Some((u, _)) = heap.pop() {
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
         let du = map.dist[ui];
+        far = far.max(du);
         let ws = &graph.weights[ui];
         for k in 0..8 {
             let wk = ws[k];
@@ -254,6 +445,7 @@ pub fn geodesic_grid(graph: &Graph, source: usize, heap: &mut RadixHeap, map: &m
             b = br.next;
         }
     }
+    map.far = far;
 }
 
 /// A graph in compressed sparse row form: the edges of node `u` are
@@ -430,6 +622,66 @@ mod tests {
             let mut again = vec![0.0; n];
             geodesic_csr(&csr, src, &mut heap, &mut again);
             prop_assert_eq!(again, reference::dijkstra(&csr, src));
+        }
+
+        /// The bucket queue gives the radix heap's distances bit for bit on random
+        /// grid graphs (random weights over a 1:40 range, holes, bridges).
+        #[test]
+        fn buckets_match_radix_heap_on_grids(w in 3usize..40, h in 3usize..30, seed in any::<u64>(),
+                                              holes in 0u64..4, bridges in 0usize..6) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut g = Graph::new(w, h);
+            g.roi = crate::preprocess::Roi { x0: 1, y0: 1, x1: w - 1, y1: h - 1 };
+            let (mut lo, mut hi, mut edges) = (f32::INFINITY, 0.0f32, 0);
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    let i = y * w + x;
+                    for k in 0..4 {
+                        // Each undirected edge once, from its lower-index end.
+                        let k = [4usize, 5, 6, 7][k];
+                        let j = g.neighbour(i, k);
+                        let (jx, jy) = (j % w, j / w);
+                        if jx < 1 || jy < 1 || jx >= w - 1 || jy >= h - 1 { continue; }
+                        if holes > 0 && rnd() % (8 - holes) == 0 { continue; }
+                        let wt = 0.001 + (rnd() % 40_000) as f32 * 1e-6;
+                        g.weights[i][k] = wt;
+                        g.weights[j][7 - k] = wt;
+                        lo = lo.min(wt);
+                        hi = hi.max(wt);
+                        edges += 2;
+                    }
+                }
+            }
+            g.edges = edges;
+            g.weight_range = (lo, hi);
+            for _ in 0..bridges {
+                let a = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+                let b = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+                if a != b { g.add_bridge(a, b, 0.002 + (rnd() % 1000) as f32 * 1e-4); }
+            }
+            let src = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+            let mut heap = RadixHeap::new(w * h);
+            let mut want = GeodesicMap::new(w * h);
+            geodesic_grid(&g, src, &mut heap, &mut want);
+            let mut q = BucketQueue::new(w * h);
+            let mut got = GeodesicMap::new(w * h);
+            for _ in 0..2 {
+                geodesic_fast(&g, src, &mut q, &mut heap, &mut got);
+                let a: Vec<u32> = got.dist.iter().map(|d| d.to_bits()).collect();
+                let b: Vec<u32> = want.dist.iter().map(|d| d.to_bits()).collect();
+                prop_assert_eq!(a, b);
+                prop_assert_eq!(got.settled, want.settled);
+                prop_assert_eq!(got.max_dist().to_bits(), want.max_dist().to_bits());
+                // A shortest-path tree: every reached pixel's parent is one edge
+                // (or bridge) back along its distance.
+                for &u in got.reached() {
+                    let p = got.parent[u as usize] as usize;
+                    if p != u as usize {
+                        prop_assert!(got.dist[p] < got.dist[u as usize]);
+                    }
+                }
+            }
         }
 
         #[test]

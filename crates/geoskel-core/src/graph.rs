@@ -75,6 +75,9 @@ pub struct Graph {
     /// singly linked lists per pixel; capacity fixed at construction.
     pub bridges: Vec<Bridge>,
     bridged: Vec<u32>,
+    /// The lightest and the heaviest edge (bridges included), metres; `INFINITY` and
+    /// 0 without edges. Cuts only remove edges, so these stay bounds.
+    pub weight_range: (f32, f32),
 }
 
 /// No bridge.
@@ -109,6 +112,7 @@ impl Graph {
             bridge_head: vec![NO_BRIDGE; width * height],
             bridges: Vec::with_capacity(Self::MAX_BRIDGES),
             bridged: Vec::with_capacity(Self::MAX_BRIDGES),
+            weight_range: (f32::INFINITY, 0.0),
         }
     }
 
@@ -122,6 +126,10 @@ impl Graph {
         if self.bridges.len() + 2 > Self::MAX_BRIDGES {
             return false;
         }
+        self.weight_range = (
+            self.weight_range.0.min(weight),
+            self.weight_range.1.max(weight),
+        );
         for (u, v) in [(a, b), (b, a)] {
             let head = self.bridge_head[u];
             if head == NO_BRIDGE {
@@ -184,11 +192,15 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
     graph.clear_bridges();
     graph.roi = fg.roi;
     graph.edges = 0;
+    graph.weight_range = (f32::INFINITY, 0.0);
     let roi = fg.roi;
     if roi.is_empty() {
         return;
     }
     let mut edges = 0usize;
+    // (As bit patterns: for non-negative floats their integer order is the order of
+    // the values, and an integer min / max is one instruction.)
+    let (mut lo, mut hi) = (f32::INFINITY.to_bits(), 0u32);
     for y in roi.y0..roi.y1 {
         for x in roi.x0..roi.x1 {
             let i = y * w + x;
@@ -206,6 +218,8 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
                     if d < config.delta_at(zi, zj, inv_f) {
                         ws[k] = d;
                         edges += 1;
+                        lo = lo.min(d.to_bits());
+                        hi = hi.max(d.to_bits());
                     }
                 }
             }
@@ -213,6 +227,7 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
         }
     }
     graph.edges = edges;
+    graph.weight_range = (f32::from_bits(lo), f32::from_bits(hi));
 }
 
 #[cfg(test)]

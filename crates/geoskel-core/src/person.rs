@@ -282,7 +282,7 @@ mod tests {
         };
         let proj = k.projection();
         let mut fg = Foreground::new(w, h);
-        let mut put = |x: usize, y: usize, z: f32, fg: &mut Foreground| {
+        let put = |x: usize, y: usize, z: f32, fg: &mut Foreground| {
             let i = y * w + x;
             fg.depth_m[i] = z;
             fg.points[i] = proj.camera_from_pixel(x as f32, y as f32, z);

@@ -171,6 +171,11 @@ pub struct Foreground {
     pub centroid: [f32; 3],
     /// Previous frame's cleared region, so that stale values never survive.
     dirty: Roi,
+    /// One bit per pixel of the raw (unfiltered) foreground, rows of
+    /// `width.div_ceil(64)` words (scratch of the filter).
+    raw_bits: Vec<u64>,
+    /// One row of words (scratch).
+    near_bits: Vec<u64>,
 }
 
 impl Foreground {
@@ -187,6 +192,8 @@ impl Foreground {
             count: 0,
             centroid: [0.0; 3],
             dirty: Roi::default(),
+            raw_bits: vec![0; width.div_ceil(64) * height],
+            near_bits: vec![0; width.div_ceil(64)],
         }
     }
 
@@ -261,7 +268,7 @@ impl SelectionNetwork {
     }
 
     /// Applies the network to `LANES` independent inputs at once.
-    #[inline]
+    #[inline(always)]
     fn apply<T: Ord + Copy, const LANES: usize>(&self, v: &mut [[T; LANES]]) {
         for &(a, b) in &self.pairs {
             let (a, b) = (a as usize, b as usize);
@@ -287,7 +294,43 @@ const LANES: usize = 32;
 /// Median filter of a 16-bit image inside `roi`, borders replicated; writes `out` only
 /// inside `roi`. All window samples count, zeros ("no measurement") included, as in
 /// OpenCV's `medianBlur`, so isolated pixels vanish and small holes close.
+///
+/// On x86-64 processors with AVX2 the same code runs compiled for it (twice the
+/// lanes per instruction); integer minima and maxima make the result identical.
 pub fn median_filter(
+    net: &SelectionNetwork,
+    radius: usize,
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    out: &mut [u16],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { median_filter_avx2(net, radius, src, width, height, roi, out) };
+        return;
+    }
+    median_filter_impl(net, radius, src, width, height, roi, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn median_filter_avx2(
+    net: &SelectionNetwork,
+    radius: usize,
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    out: &mut [u16],
+) {
+    median_filter_impl(net, radius, src, width, height, roi, out);
+}
+
+#[inline(always)]
+fn median_filter_impl(
     net: &SelectionNetwork,
     radius: usize,
     src: &[u16],
@@ -353,6 +396,99 @@ pub fn median_filter(
     }
 }
 
+/// `out[k]` = OR of `bits` rows `y - r ..= y + r` (clamped), word `k`.
+#[inline]
+fn vertical_or(bits: &[u64], words: usize, y: usize, r: usize, h: usize, out: &mut [u64]) {
+    let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
+    out[..words].fill(0);
+    for yy in a..=b {
+        for (o, &v) in out[..words]
+            .iter_mut()
+            .zip(&bits[yy * words..(yy + 1) * words])
+        {
+            *o |= v;
+        }
+    }
+}
+
+/// Whether any bit in `[a, b)` is set.
+#[inline]
+fn any_bit(bits: &[u64], a: usize, b: usize) -> bool {
+    let b = b.min(bits.len() * 64);
+    if a >= b {
+        return false;
+    }
+    let (wa, wb) = (a / 64, (b - 1) / 64);
+    for k in wa..=wb {
+        let mut m = u64::MAX;
+        if k == wa {
+            m &= u64::MAX << (a % 64);
+        }
+        if k == wb {
+            let e = (b - 1) % 64;
+            m &= if e == 63 {
+                u64::MAX
+            } else {
+                (1u64 << (e + 1)) - 1
+            };
+        }
+        if bits[k] & m != 0 {
+            return true;
+        }
+    }
+    false
+}
+
+/// [`median_filter`] only where a raw foreground pixel (`raw_bits`, one bit per
+/// pixel, rows of `width.div_ceil(64)` words) lies within the window: elsewhere the
+/// median of a window of background cannot be foreground, and the output is left
+/// alone (never read there). `near` is scratch of one row's words.
+#[allow(clippy::too_many_arguments)]
+pub fn median_filter_near(
+    net: &SelectionNetwork,
+    radius: usize,
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    raw_bits: &[u64],
+    near: &mut [u64],
+    out: &mut [u16],
+) {
+    if roi.is_empty() {
+        return;
+    }
+    let words = width.div_ceil(64);
+    for y in roi.y0..roi.y1 {
+        vertical_or(raw_bits, words, y, radius, height, near);
+        // Runs of blocks that need filtering, each filtered as one strip.
+        let mut x = roi.x0;
+        while x < roi.x1 {
+            let end = (x + LANES).min(roi.x1);
+            if any_bit(near, x.saturating_sub(radius), end + radius) {
+                let mut run_end = end;
+                while run_end < roi.x1 {
+                    let e = (run_end + LANES).min(roi.x1);
+                    if !any_bit(near, run_end.saturating_sub(radius), e + radius) {
+                        break;
+                    }
+                    run_end = e;
+                }
+                let strip = Roi {
+                    x0: x,
+                    y0: y,
+                    x1: run_end,
+                    y1: y + 1,
+                };
+                median_filter(net, radius, src, width, height, strip, out);
+                x = run_end;
+            } else {
+                x = end;
+            }
+        }
+    }
+}
+
 /// The preprocessing stage: owns its configuration, the filter network and the
 /// (filtered) background.
 #[derive(Debug, Clone)]
@@ -366,6 +502,11 @@ pub struct Preprocess {
     proj: Projection,
     /// Filtered background in metres (0 = unknown), empty when there is none.
     background_m: Vec<f32>,
+    /// Per pixel, the largest raw depth that is foreground there (the test of
+    /// `is_foreground` as one integer comparison; 0 = never), with
+    /// `lowest_raw` the smallest.
+    fg_max_raw: Vec<u16>,
+    lowest_raw: u16,
 }
 
 impl Preprocess {
@@ -404,7 +545,7 @@ impl Preprocess {
             None => Vec::new(),
         };
         let inv_f = proj.inv_fx.max(proj.inv_fy);
-        Preprocess {
+        let mut p = Preprocess {
             config,
             net,
             width,
@@ -413,7 +554,54 @@ impl Preprocess {
             inv_f,
             proj,
             background_m,
+            fg_max_raw: Vec::new(),
+            lowest_raw: 1,
+        };
+        // The foreground test is monotone in depth (near enough, not beyond the
+        // background's margin): its bounds in raw units, found by bisection on the
+        // same floating-point test.
+        let test = |p: &Preprocess, i: usize, d: u16| {
+            d != 0 && d != u16::MAX && p.is_foreground(i, d as f32 * unit_m)
+        };
+        let mut lo = 1u16;
+        let mut hi = u16::MAX - 1;
+        // Smallest d with z >= min_depth (the test at a pixel without background).
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if (mid as f32 * unit_m) >= p.config.min_depth_m {
+                hi = mid;
+            } else {
+                lo = mid + 1;
+            }
         }
+        p.lowest_raw = lo;
+        let lowest = lo;
+        let mut max_raw = vec![0u16; width * height];
+        for (i, m) in max_raw.iter_mut().enumerate() {
+            if !test(&p, i, lowest) {
+                *m = 0;
+                continue;
+            }
+            let (mut a, mut b) = (lowest, u16::MAX - 1);
+            while a < b {
+                let mid = a + (b - a).div_ceil(2);
+                if test(&p, i, mid) {
+                    a = mid;
+                } else {
+                    b = mid - 1;
+                }
+            }
+            *m = a;
+        }
+        p.fg_max_raw = max_raw;
+        p
+    }
+
+    /// Whether raw depth `d` at pixel `i` is foreground: [`Self::is_foreground`]'s
+    /// answer for `d × unit`, as two integer comparisons.
+    #[inline]
+    fn is_foreground_raw(&self, i: usize, d: u16) -> bool {
+        d >= self.lowest_raw && d <= self.fg_max_raw[i]
     }
 
     /// The configuration.
@@ -493,16 +681,20 @@ impl Preprocess {
             x1: 0,
             y1: 0,
         };
+        let words = w.div_ceil(64);
         for y in 1..h - 1 {
             let row = &depth[y * w..y * w + w];
+            let lim = &self.fg_max_raw[y * w..y * w + w];
+            let bits = &mut out.raw_bits[y * words..(y + 1) * words];
+            bits.fill(0);
             let mut first = usize::MAX;
             let mut last = 0;
             for x in 1..w - 1 {
                 let d = row[x];
-                if d != 0 && d != u16::MAX && self.is_foreground(y * w + x, d as f32 * self.unit_m)
-                {
+                if d >= self.lowest_raw && d <= lim[x] {
                     first = first.min(x);
                     last = x;
+                    bits[x / 64] |= 1 << (x % 64);
                 }
             }
             if first != usize::MAX {
@@ -521,7 +713,20 @@ impl Preprocess {
         }
         let r = self.config.median.radius(w);
         let work = raw.expanded(r, w, h);
-        median_filter(&self.net, r, depth, w, h, work, &mut out.filtered);
+        // Rows 0 and h - 1 are never foreground: their bits stay clear.
+        out.raw_bits[..words].fill(0);
+        out.raw_bits[(h - 1) * words..h * words].fill(0);
+        median_filter_near(
+            &self.net,
+            r,
+            depth,
+            w,
+            h,
+            work,
+            &out.raw_bits,
+            &mut out.near_bits,
+            &mut out.filtered,
+        );
         // Pass 2: foreground on the filtered depth, inside the ring-free interior.
         let inner = Roi {
             x0: work.x0.max(1),
@@ -531,16 +736,18 @@ impl Preprocess {
         };
         let mut stats = Stats::new();
         for y in inner.y0..inner.y1 {
+            // Only near raw foreground (within the median's window) was filtered.
+            vertical_or(&out.raw_bits, words, y, r, h, &mut out.near_bits);
             for x in inner.x0..inner.x1 {
+                if !any_bit(&out.near_bits, x.saturating_sub(r), x + r + 1) {
+                    continue;
+                }
                 let i = y * w + x;
                 let d = out.filtered[i];
-                if d == 0 || d == u16::MAX {
+                if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, i, d) {
                     continue;
                 }
                 let z = d as f32 * self.unit_m;
-                if !self.is_foreground(i, z) || self.is_flying(&out.filtered, i, d) {
-                    continue;
-                }
                 out.depth_m[i] = z;
                 let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
                 out.points[i] = p;

@@ -9,7 +9,7 @@ use crate::camera::{Intrinsics, Projection};
 use crate::error::{Error, Result};
 use crate::fit::FitConfig;
 use crate::flow::FlowPyramid;
-use crate::geodesic::{geodesic_grid, GeodesicMap, RadixHeap};
+use crate::geodesic::{geodesic_fast, BucketQueue, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
@@ -154,6 +154,7 @@ pub struct Tracker {
     select: crate::person::PersonSelect,
     graph: Graph,
     heap: RadixHeap,
+    buckets: BucketQueue,
     map: GeodesicMap,
     comps: ComponentScratch,
     ext: Extremities,
@@ -343,6 +344,7 @@ impl Tracker {
             select: crate::person::PersonSelect::new(w * h),
             graph: Graph::new(w, h),
             heap: RadixHeap::new(n),
+            buckets: BucketQueue::new(n),
             map: GeodesicMap::new(n),
             comps: ComponentScratch::new(n),
             ext: Extremities::default(),
@@ -554,7 +556,13 @@ impl Tracker {
             None
         };
         if let Some(c) = self.center_node {
-            geodesic_grid(&self.graph, c as usize, &mut self.heap, &mut self.map);
+            geodesic_fast(
+                &self.graph,
+                c as usize,
+                &mut self.buckets,
+                &mut self.heap,
+                &mut self.map,
+            );
         } else {
             self.map.settled = 0;
         }
@@ -1154,7 +1162,13 @@ impl Tracker {
         let t1 = Instant::now();
         let c = self.nearest_to_centroid(lost)?;
         self.center_node = Some(c);
-        geodesic_grid(&self.graph, c as usize, &mut self.heap, &mut self.map);
+        geodesic_fast(
+            &self.graph,
+            c as usize,
+            &mut self.buckets,
+            &mut self.heap,
+            &mut self.map,
+        );
         let center = self.fg.points[c as usize];
         let lab = self.detect(tau, center, dt_s);
         // Flow, maps and cuts count as the flow stage; the second Dijkstra and

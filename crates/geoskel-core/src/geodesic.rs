@@ -307,6 +307,45 @@ pub fn geodesic_fast(
         geodesic_grid(graph, source, heap, map);
         return;
     }
+    dijkstra_grid(graph, source, queue, map);
+}
+
+/// A priority queue of pixels by distance, as Dijkstra on the grid uses it.
+trait PixelQueue {
+    fn push_or_decrease(&mut self, node: u32, d: f32);
+    fn pop(&mut self) -> Option<u32>;
+}
+
+impl PixelQueue for BucketQueue {
+    #[inline(always)]
+    fn push_or_decrease(&mut self, node: u32, d: f32) {
+        BucketQueue::push_or_decrease(self, node, d)
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<u32> {
+        BucketQueue::pop(self)
+    }
+}
+
+impl PixelQueue for RadixHeap {
+    #[inline(always)]
+    fn push_or_decrease(&mut self, node: u32, d: f32) {
+        RadixHeap::push_or_decrease(self, node, d.to_bits())
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<u32> {
+        RadixHeap::pop(self).map(|(n, _)| n)
+    }
+}
+
+/// Dijkstra over the grid graph and its bridges, on either queue.
+#[inline(always)]
+fn dijkstra_grid<Q: PixelQueue>(
+    graph: &Graph,
+    source: usize,
+    queue: &mut Q,
+    map: &mut GeodesicMap,
+) {
     let w = graph.width;
     let roi = graph.roi;
     for y in roi.y0..roi.y1 {
@@ -400,52 +439,8 @@ impl GeodesicMap {
 /// Dijkstra from `source` over the grid graph, writing `map`; unreached pixels of the
 /// graph's region keep `INFINITY`. `heap` must hold every pixel.
 pub fn geodesic_grid(graph: &Graph, source: usize, heap: &mut RadixHeap, map: &mut GeodesicMap) {
-    let w = graph.width;
-    let roi = graph.roi;
-    for y in roi.y0..roi.y1 {
-        map.dist[y * w + roi.x0..y * w + roi.x1].fill(f32::INFINITY);
-    }
-    map.settled = 0;
     heap.reset_floor();
-    map.dist[source] = 0.0;
-    map.parent[source] = source as u32;
-    heap.push_or_decrease(source as u32, 0);
-    let offsets = graph.offsets;
-    let mut far = 0.0f32;
-    while let Some((u, _)) = heap.pop() {
-        let ui = u as usize;
-        map.order[map.settled] = u;
-        map.settled += 1;
-        let du = map.dist[ui];
-        far = far.max(du);
-        let ws = &graph.weights[ui];
-        for k in 0..8 {
-            let wk = ws[k];
-            if wk == NO_EDGE {
-                continue;
-            }
-            let v = (ui as isize + offsets[k]) as usize;
-            let nd = du + wk;
-            if nd < map.dist[v] {
-                map.dist[v] = nd;
-                map.parent[v] = u;
-                heap.push_or_decrease(v as u32, nd.to_bits());
-            }
-        }
-        let mut b = graph.bridge_head[ui];
-        while b != NO_BRIDGE {
-            let br = graph.bridges[b as usize];
-            let v = br.to as usize;
-            let nd = du + br.weight;
-            if nd < map.dist[v] {
-                map.dist[v] = nd;
-                map.parent[v] = u;
-                heap.push_or_decrease(v as u32, nd.to_bits());
-            }
-            b = br.next;
-        }
-    }
-    map.far = far;
+    dijkstra_grid(graph, source, heap, map);
 }
 
 /// A graph in compressed sparse row form: the edges of node `u` are

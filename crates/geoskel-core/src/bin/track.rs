@@ -221,6 +221,20 @@ impl Histogram {
     }
 }
 
+/// The MCAP topics (and intrinsics) the flags name.
+fn topic_select(args: &Args) -> Result<TopicSelect, BoxError> {
+    Ok(TopicSelect {
+        depth: args.depth_topic.clone(),
+        intensity: args.intensity_topic.clone(),
+        no_intensity: args.no_intensity,
+        camera_info: args.camera_info_topic.clone(),
+        camera: match &args.camera {
+            Some(p) => Some(read_json(p)?),
+            None => None,
+        },
+    })
+}
+
 fn run(args: &Args) -> Result<Outcome, BoxError> {
     let path = args
         .recording
@@ -259,16 +273,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
                 t.topic, t.schema, t.message_encoding, t.messages
             );
         }
-        let sel = TopicSelect {
-            depth: args.depth_topic.clone(),
-            intensity: args.intensity_topic.clone(),
-            no_intensity: args.no_intensity,
-            camera_info: args.camera_info_topic.clone(),
-            camera: match &args.camera {
-                Some(p) => Some(read_json(p)?),
-                None => None,
-            },
-        };
+        let sel = topic_select(args)?;
         match McapRecording::open(&path, &sel) {
             Ok(r) => {
                 println!("depth          {}", r.depth_topic());
@@ -299,16 +304,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
         });
     }
     let mut input = if mcap_input {
-        let sel = TopicSelect {
-            depth: args.depth_topic.clone(),
-            intensity: args.intensity_topic.clone(),
-            no_intensity: args.no_intensity,
-            camera_info: args.camera_info_topic.clone(),
-            camera: match &args.camera {
-                Some(p) => Some(read_json(p)?),
-                None => None,
-            },
-        };
+        let sel = topic_select(args)?;
         Input::Mcap(McapRecording::open(&path, &sel)?)
     } else {
         for (flag, set) in [

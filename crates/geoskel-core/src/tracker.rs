@@ -556,13 +556,7 @@ impl Tracker {
             None
         };
         if let Some(c) = self.center_node {
-            geodesic_fast(
-                &self.graph,
-                c as usize,
-                &mut self.buckets,
-                &mut self.heap,
-                &mut self.map,
-            );
+            self.geodesics_from(c);
         } else {
             self.map.settled = 0;
         }
@@ -637,6 +631,17 @@ impl Tracker {
     ///
     /// Pixels in the segment maps of `exclude` are passed over (a lost hand in front
     /// of the belly is no body centre).
+    /// Geodesic distances from pixel `c` over the current graph, into `map`.
+    fn geodesics_from(&mut self, c: u32) {
+        geodesic_fast(
+            &self.graph,
+            c as usize,
+            &mut self.buckets,
+            &mut self.heap,
+            &mut self.map,
+        );
+    }
+
     fn nearest_to_centroid(&self, exclude: [bool; 4]) -> Option<u32> {
         let fg = &self.fg;
         let [cu, cv] = self.proj.pixel_from_camera(fg.centroid)?;
@@ -1162,13 +1167,7 @@ impl Tracker {
         let t1 = Instant::now();
         let c = self.nearest_to_centroid(lost)?;
         self.center_node = Some(c);
-        geodesic_fast(
-            &self.graph,
-            c as usize,
-            &mut self.buckets,
-            &mut self.heap,
-            &mut self.map,
-        );
+        self.geodesics_from(c);
         let center = self.fg.points[c as usize];
         let lab = self.detect(tau, center, dt_s);
         // Flow, maps and cuts count as the flow stage; the second Dijkstra and

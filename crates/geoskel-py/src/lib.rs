@@ -444,9 +444,24 @@ impl Tracker {
                 }
             }
         };
-        let mut t = Tracker {
-            inner: geoskel_core::Tracker::with_model(config.clone(), cam, None, model.clone())
-                .py(py)?,
+        let bg = match background {
+            Some(bg) => {
+                check_shape(py, "background", &bg, &cam, None)?;
+                let mut v = Vec::with_capacity(cam.pixels());
+                if let Ok(u) = bg.cast::<numpy::PyArrayDyn<u16>>() {
+                    let ro = u
+                        .try_readonly()
+                        .map_err(|e| PyTypeError::new_err(e.to_string()))?;
+                    v.extend(ro.as_array().iter().copied());
+                } else {
+                    fill_from_metres(py, "background", &bg, &cam, &mut v)?;
+                }
+                Some(v)
+            }
+            None => None,
+        };
+        let t = Tracker {
+            inner: geoskel_core::Tracker::with_model(config, cam, bg.as_deref(), model).py(py)?,
             camera: cam,
             depth_buf: Vec::with_capacity(cam.pixels()),
             gray8_buf: Vec::new(),
@@ -455,11 +470,6 @@ impl Tracker {
             frames: 0,
             copied: false,
         };
-        if let Some(bg) = background {
-            let (v, _) = t.depth_units(py, "background", &bg)?;
-            let v = v.to_vec();
-            t.inner = geoskel_core::Tracker::with_model(config, cam, Some(&v), model).py(py)?;
-        }
         Ok(t)
     }
 
@@ -495,7 +505,7 @@ impl Tracker {
         let (d, mut copied): (&[u16], bool) = match (&u16_arr, &ro_depth) {
             (Some(a), Some(ro)) => elements(a, ro, &mut depth_copy),
             _ => {
-                self.fill_from_metres(py, "depth", &depth, &mut depth_copy)?;
+                fill_from_metres(py, "depth", &depth, &cam, &mut depth_copy)?;
                 (depth_copy.as_slice(), true)
             }
         };
@@ -602,63 +612,40 @@ impl Tracker {
     }
 }
 
-impl Tracker {
-    /// An (H, W) array of depth as the camera's units: uint16 as it is, float32
-    /// metres converted.
-    fn depth_units<'a>(
-        &'a mut self,
-        py: Python<'_>,
-        what: &str,
-        a: &Bound<'_, PyUntypedArray>,
-    ) -> PyResult<(&'a [u16], bool)> {
-        check_shape(py, what, a, &self.camera, None)?;
-        let mut buf = std::mem::take(&mut self.depth_buf);
-        if let Ok(u) = a.cast::<numpy::PyArrayDyn<u16>>() {
-            let ro = u
-                .try_readonly()
-                .map_err(|e| PyTypeError::new_err(e.to_string()))?;
-            buf.clear();
-            buf.extend(ro.as_array().iter().copied());
+/// float32 metres into the camera's depth units (NaN, infinite, non-positive and
+/// out-of-range values as 0 = no measurement); any other dtype is a DtypeError.
+fn fill_from_metres(
+    py: Python<'_>,
+    what: &str,
+    a: &Bound<'_, PyUntypedArray>,
+    cam: &Intrinsics,
+    buf: &mut Vec<u16>,
+) -> PyResult<()> {
+    let f = a.cast::<numpy::PyArrayDyn<f32>>().map_err(|_| {
+        raise(
+            py,
+            "DtypeError",
+            format!(
+                "{what}: expected uint16 (depth units of {} m) or float32 (metres), got {}",
+                cam.depth_unit_m,
+                dtype_name(a)
+            ),
+        )
+    })?;
+    let ro = f
+        .try_readonly()
+        .map_err(|e| PyTypeError::new_err(e.to_string()))?;
+    let k = 1.0 / cam.depth_unit_m as f32;
+    buf.clear();
+    buf.extend(ro.as_array().iter().map(|&m| {
+        let v = m * k;
+        if v.is_finite() && v > 0.0 && v < 65535.5 {
+            v.round() as u16
         } else {
-            self.fill_from_metres(py, what, a, &mut buf)?;
+            0
         }
-        self.depth_buf = buf;
-        Ok((&self.depth_buf, true))
-    }
-
-    fn fill_from_metres(
-        &self,
-        py: Python<'_>,
-        what: &str,
-        a: &Bound<'_, PyUntypedArray>,
-        buf: &mut Vec<u16>,
-    ) -> PyResult<()> {
-        let f = a.cast::<numpy::PyArrayDyn<f32>>().map_err(|_| {
-            raise(
-                py,
-                "DtypeError",
-                format!(
-                    "{what}: expected uint16 (depth units of {} m) or float32 (metres), got {}",
-                    self.camera.depth_unit_m,
-                    dtype_name(a)
-                ),
-            )
-        })?;
-        let ro = f
-            .try_readonly()
-            .map_err(|e| PyTypeError::new_err(e.to_string()))?;
-        let k = 1.0 / self.camera.depth_unit_m as f32;
-        buf.clear();
-        buf.extend(ro.as_array().iter().map(|&m| {
-            let v = m * k;
-            if v.is_finite() && v > 0.0 && v < 65535.5 {
-                v.round() as u16
-            } else {
-                0
-            }
-        }));
-        Ok(())
-    }
+    }));
+    Ok(())
 }
 
 // ---------------------------------------------------------------- recordings

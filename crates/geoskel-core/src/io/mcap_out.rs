@@ -193,48 +193,46 @@ impl PoseMcapWriter {
             }
         }
         self.landmarks.extend(pose.landmarks.iter().flatten());
-        let specs: Vec<MarkerSpec> = if tracking {
-            vec![
-                MarkerSpec {
-                    ns: "geoskel/joints",
-                    id: 0,
-                    kind: 7,
-                    action: 0,
-                    scale: [0.05, 0.05, 0.05],
-                    color: [0.1, 0.9, 0.2, 1.0],
-                    points: &self.joints,
-                },
-                MarkerSpec {
-                    ns: "geoskel/bones",
-                    id: 1,
-                    kind: 5,
-                    action: 0,
-                    scale: [0.02, 0.0, 0.0],
-                    color: [0.9, 0.9, 0.1, 1.0],
-                    points: &self.bones,
-                },
-                MarkerSpec {
-                    ns: "geoskel/landmarks",
-                    id: 2,
-                    kind: 7,
-                    action: 0,
-                    scale: [0.03, 0.03, 0.03],
-                    color: [0.9, 0.2, 0.9, 1.0],
-                    points: &self.landmarks,
-                },
-            ]
-        } else {
-            vec![MarkerSpec {
-                ns: "geoskel",
-                id: 0,
-                kind: 7,
-                action: 3,
-                scale: [1.0, 1.0, 1.0],
-                color: [0.0; 4],
-                points: &[],
-            }]
+        let sphere = |ns, id, scale: f64, color, points| MarkerSpec {
+            ns,
+            id,
+            kind: 7,
+            action: 0,
+            scale: [scale; 3],
+            color,
+            points,
         };
-        ros::write_marker_array(&mut self.cdr, pose.stamp_ns, &self.frame_id, &specs);
+        let drawn = [
+            sphere(
+                "geoskel/joints",
+                0,
+                0.05,
+                [0.1, 0.9, 0.2, 1.0],
+                &self.joints,
+            ),
+            MarkerSpec {
+                ns: "geoskel/bones",
+                id: 1,
+                kind: 5,
+                action: 0,
+                scale: [0.02, 0.0, 0.0],
+                color: [0.9, 0.9, 0.1, 1.0],
+                points: &self.bones,
+            },
+            sphere(
+                "geoskel/landmarks",
+                2,
+                0.03,
+                [0.9, 0.2, 0.9, 1.0],
+                &self.landmarks,
+            ),
+        ];
+        let clear = [MarkerSpec {
+            action: 3,
+            ..sphere("geoskel", 0, 1.0, [0.0; 4], &[])
+        }];
+        let specs: &[MarkerSpec] = if tracking { &drawn } else { &clear };
+        ros::write_marker_array(&mut self.cdr, pose.stamp_ns, &self.frame_id, specs);
         let header = mcap::records::MessageHeader {
             channel_id: self.marker_ch,
             ..header

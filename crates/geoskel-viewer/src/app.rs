@@ -28,6 +28,8 @@ pub struct Automation {
     /// Close after this many frames (after the screenshot, if any) and print the
     /// playback figures.
     pub exit_after: Option<usize>,
+    /// The picture settings to start with (the defaults if `None`).
+    pub settings: Option<Settings>,
 }
 
 /// The orbiting camera of the 3D view.
@@ -218,7 +220,7 @@ impl ViewerApp {
             playing: auto.autoplay,
             speed: 1.0,
             looping: false,
-            settings: Settings::default(),
+            settings: auto.settings.unwrap_or_default(),
             texture: None,
             texture_seq: 0,
             orbit: Orbit::default(),

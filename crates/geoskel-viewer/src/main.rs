@@ -40,6 +40,12 @@ struct Args {
     /// The empty scene as the per-pixel median of the first N frames.
     #[arg(long)]
     background_frames: Option<usize>,
+    /// Overlays to start with, comma-separated: geodesic, segments, flow, nodim.
+    #[arg(long, value_delimiter = ',')]
+    overlay: Vec<String>,
+    /// Show the intensity image under the overlays (depth otherwise).
+    #[arg(long)]
+    intensity: bool,
     /// Start playing at once.
     #[arg(long)]
     play: bool,
@@ -76,8 +82,26 @@ fn main() -> ExitCode {
         background_png: args.background.clone(),
         background_topic: args.background_topic.clone(),
         background_frames: args.background_frames,
+        mcap_cache_frames: None,
     };
+    let mut settings = geoskel_viewer::worker::Settings::default();
+    for o in &args.overlay {
+        match o.as_str() {
+            "geodesic" => settings.overlays.geodesic = true,
+            "segments" => settings.overlays.segments = true,
+            "flow" => settings.overlays.flow = true,
+            "nodim" => settings.overlays.dim_background = false,
+            other => {
+                eprintln!("geoskel-viewer: error: --overlay: expected geodesic, segments, flow or nodim, got {other:?}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    if args.intensity {
+        settings.base = geoskel_viewer::render::Base::Intensity;
+    }
     let auto = Automation {
+        settings: Some(settings),
         autoplay: args.play || args.screenshot.is_some() || args.exit_after.is_some(),
         screenshot: args.screenshot.clone(),
         screenshot_after: args.after,

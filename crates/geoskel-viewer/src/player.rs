@@ -29,6 +29,8 @@ pub struct OpenOptions {
     pub background_topic: Option<String>,
     /// The empty scene as the per-pixel median of the first N frames.
     pub background_frames: Option<usize>,
+    /// Decoded MCAP frames kept for stepping back (default: 256 MB worth).
+    pub mcap_cache_frames: Option<usize>,
 }
 
 /// Frames tracked before the one sought, after a jump, so that the tracker starts
@@ -252,7 +254,10 @@ impl Player {
                 next: 0,
                 cache: VecDeque::new(),
                 cache_first: 0,
-                cache_cap: (MCAP_CACHE_BYTES / frame_bytes).clamp(8, 4096),
+                cache_cap: opts
+                    .mcap_cache_frames
+                    .unwrap_or(MCAP_CACHE_BYTES / frame_bytes)
+                    .clamp(2, 4096),
                 ended: false,
                 end_error: None,
             };

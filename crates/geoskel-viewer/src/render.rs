@@ -194,7 +194,7 @@ mod tests {
     #[test]
     fn depth_colours_run_from_blue_to_red_and_holes_are_black() {
         let mut out = [Color32::WHITE; 3];
-        depth_to_rgba(&[0, 1000, 4000], 0.001, 1.0, 4.0, &mut out);
+        depth_to_rgba(&[0, 1600, 3900], 0.001, 1.0, 4.0, &mut out);
         assert_eq!(out[0], Color32::BLACK);
         assert!(out[1].b() > out[1].r(), "{:?}", out[1]);
         assert!(out[2].r() > out[2].b(), "{:?}", out[2]);

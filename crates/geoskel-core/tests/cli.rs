@@ -166,6 +166,18 @@ fn failures_exit_nonzero_with_a_message() {
 
     let o = track().arg("--no-such-flag").output().unwrap();
     assert_eq!(o.status.code(), Some(2));
+
+    // MCAP magic, then a record claiming a length of exabytes: refused, not an
+    // abort on the allocation (found by the viewer's tests).
+    let bad = tmp("huge-record.mcap");
+    std::fs::write(&bad, b"\x89MCAP0\r\nthis is not an mcap file").unwrap();
+    let o = track().arg(&bad).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        e.contains("not a readable MCAP file") && e.contains("exceeds limit"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -6,7 +6,7 @@ use crate::player::{OpenOptions, Shown};
 use crate::render::Base;
 use crate::worker::{Cmd, Settings, View, Worker};
 use eframe::egui::{
-    self, pos2, vec2, Align2, Color32, ColorImage, FontId, Mesh, Pos2, Rect, Sense, Stroke,
+    self, pos2, vec2, Align2, Color32, ColorImage, FontId, Pos2, Rect, Sense, Stroke,
     TextureHandle, TextureOptions,
 };
 use geoskel_core::io::mcap_out::BONES;
@@ -59,6 +59,9 @@ struct Playback {
     frame_us: Vec<u32>,
     /// The playback thread's decode + track + images time of each frame shown.
     step_us: Vec<u32>,
+    /// Frames that went out late (the first few of them).
+    late_at: Vec<usize>,
+    late_seen: u64,
     started: Option<Instant>,
     frames: u64,
 }
@@ -147,16 +150,16 @@ impl FileDialog {
                 );
                 ui.separator();
                 egui::ScrollArea::vertical().show(ui, |ui| {
-                    if ui.button("⬆ ..").clicked() {
+                    if ui.button(".. (up)").clicked() {
                         if let Some(p) = self.dir.parent() {
                             go = Some(p.to_path_buf());
                         }
                     }
                     for (name, is_dir, is_rec) in &self.entries {
                         let label = match (is_dir, is_rec) {
-                            (true, true) => format!("● {name}/"),
-                            (true, false) => format!("  {name}/"),
-                            _ => format!("  {name}"),
+                            (true, true) => format!("[rec] {name}/"),
+                            (true, false) => format!("{name}/"),
+                            _ => name.clone(),
                         };
                         let r = ui.selectable_label(false, label);
                         if r.clicked() {
@@ -186,8 +189,18 @@ impl FileDialog {
     }
 }
 
+/// The 3D view's image and depth buffer, reused frame to frame.
+#[derive(Default)]
+struct Canvas {
+    px: Vec<Color32>,
+    z: Vec<f32>,
+    tex: Option<TextureHandle>,
+}
+
 /// The viewer application.
 pub struct ViewerApp {
+    canvas: Canvas,
+    passes: u64,
     worker: Option<Worker>,
     view: Option<Box<View>>,
     message: Option<String>,
@@ -213,6 +226,8 @@ impl ViewerApp {
     pub fn new(path: Option<&Path>, opts: OpenOptions, auto: Automation) -> Self {
         let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
         let mut app = ViewerApp {
+            canvas: Canvas::default(),
+            passes: 0,
             worker: None,
             view: None,
             message: None,
@@ -579,7 +594,7 @@ impl ViewerApp {
         let (sy, cy, sp, cp) = (o.yaw.sin(), o.yaw.cos(), o.pitch.sin(), o.pitch.cos());
         let f = rect.height().min(rect.width()) * 0.9;
         let center = rect.center();
-        let project = |q: [f32; 3]| -> Option<Pos2> {
+        let project_d = |q: [f32; 3]| -> Option<(Pos2, f32)> {
             let (x, y, z) = (q[0] - target[0], q[1] - target[1], q[2] - target[2]);
             // Yaw about the vertical (the camera's y, pointing down), then pitch.
             let (x1, z1) = (cy * x - sy * z, sy * x + cy * z);
@@ -588,8 +603,9 @@ impl ViewerApp {
             if depth < 0.1 {
                 return None;
             }
-            Some(center + vec2(x1, y2) * (f / depth))
+            Some((center + vec2(x1, y2) * (f / depth), depth))
         };
+        let project = |q: [f32; 3]| project_d(q).map(|p| p.0);
         for (axis, col) in [
             ([0.3, 0.0, 0.0], Color32::from_rgb(200, 60, 60)),
             ([0.0, 0.3, 0.0], Color32::from_rgb(60, 200, 60)),
@@ -604,15 +620,46 @@ impl ViewerApp {
                 painter.line_segment([pa, pb], Stroke::new(1.0, col));
             }
         }
-        let mut mesh = Mesh::default();
-        mesh.reserve_triangles(v.cloud.len() * 2);
-        mesh.reserve_vertices(v.cloud.len() * 4);
+        // The points splatted into an image here (with a depth test), drawn as one
+        // texture: thousands of tiny triangles cost a software rasteriser far more.
+        let ppp = ui.ctx().pixels_per_point();
+        let cw = (rect.width() * ppp).max(1.0) as usize;
+        let ch = (rect.height() * ppp).max(1.0) as usize;
+        let canvas = &mut self.canvas;
+        canvas.px.clear();
+        canvas.px.resize(cw * ch, Color32::from_gray(18));
+        canvas.z.clear();
+        canvas.z.resize(cw * ch, f32::INFINITY);
+        let r = (1.6 * ppp).round().max(1.0) as isize;
         for &(q, col) in &v.cloud {
-            if let Some(pq) = project(q) {
-                mesh.add_colored_rect(Rect::from_center_size(pq, vec2(2.0, 2.0)), col);
+            let Some((pq, d)) = project_d(q) else {
+                continue;
+            };
+            let x0 = ((pq.x - rect.left()) * ppp) as isize - r / 2;
+            let y0 = ((pq.y - rect.top()) * ppp) as isize - r / 2;
+            for y in y0.max(0)..(y0 + r).min(ch as isize) {
+                for x in x0.max(0)..(x0 + r).min(cw as isize) {
+                    let i = y as usize * cw + x as usize;
+                    if d < canvas.z[i] {
+                        canvas.z[i] = d;
+                        canvas.px[i] = col;
+                    }
+                }
             }
         }
-        painter.add(mesh);
+        let img = ColorImage::new([cw, ch], canvas.px.clone());
+        match &mut canvas.tex {
+            Some(t) => t.set(img, TextureOptions::NEAREST),
+            None => canvas.tex = Some(ui.ctx().load_texture("cloud", img, TextureOptions::NEAREST)),
+        }
+        if let Some(t) = &canvas.tex {
+            painter.image(
+                t.id(),
+                rect,
+                Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0)),
+                Color32::WHITE,
+            );
+        }
         if let Some(j) = joints {
             for (a, b) in BONES {
                 if let (Some(pa), Some(pb)) = (project(j[a]), project(j[b])) {
@@ -707,20 +754,29 @@ impl ViewerApp {
         if !wants || self.shot_state == 3 {
             return;
         }
-        let Some(v) = self.view.as_ref() else {
-            if self.message.is_some() && self.opening.is_none() {
+        let idle = self.opening.is_none() && self.pending_open.is_none();
+        if self.view.is_none() {
+            if !idle {
+                return; // still opening
+            }
+            if let Some(m) = &self.message {
                 // Nothing to show: say why and close rather than hang a test.
-                println!("viewer: {}", self.message.as_deref().unwrap_or(""));
+                println!("viewer: {m}");
                 self.shot_state = 3;
                 ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                return;
             }
-            return;
+        }
+        // With a recording, frames shown; without (the file dialog), window passes.
+        let shown = match self.view {
+            Some(_) => self.playback.frames as usize,
+            None => self.passes as usize / 3,
         };
-        let shown = self.playback.frames as usize;
         let at_end = !self.playing;
+        let index = self.view.as_ref().map(|v| v.index);
         if let Some(path) = self.auto.screenshot.clone() {
             match self.shot_state {
-                0 if shown >= self.auto.screenshot_after || at_end => {
+                0 if shown >= self.auto.screenshot_after || (at_end && shown > 0) => {
                     // Stop where we are so that the picture is of this frame.
                     if self.auto.exit_after.is_none() {
                         self.playing = false;
@@ -749,58 +805,65 @@ impl ViewerApp {
                             Ok(()) => println!(
                                 "viewer: screenshot {} ({w}x{h}) after {shown} frames, at frame {}",
                                 path.display(),
-                                v.index
+                                index.map_or("none".to_string(), |i| i.to_string())
                             ),
                             Err(e) => println!("viewer: could not save the screenshot: {e}"),
                         }
                         self.shot_state = 2;
                     }
-                    ctx.request_repaint();
                 }
                 _ => {}
             }
+            ctx.request_repaint();
         }
         let shot_done = self.auto.screenshot.is_none() || self.shot_state >= 2;
         let frames_done = match self.auto.exit_after {
             Some(n) => shown >= n || at_end,
             None => true,
         };
-        if shot_done && frames_done {
-            self.shot_state = 3;
-            let secs = self
-                .playback
-                .started
-                .map_or(0.0, |s| s.elapsed().as_secs_f64());
-            let mut tm: Vec<u32> = self
-                .worker
-                .as_ref()
-                .and_then(|w| {
-                    w.history()
-                        .lock()
-                        .ok()
-                        .map(|h| h.iter().flatten().map(|(_, t)| t.total_us).collect())
-                })
-                .unwrap_or_default();
-            tm.sort_unstable();
-            let med = tm.get(tm.len() / 2).copied().unwrap_or(0) as f64 / 1000.0;
-            let mut st = self.playback.step_us.clone();
-            st.sort_unstable();
-            let step_med = st.get(st.len() / 2).copied().unwrap_or(0) as f64 / 1000.0;
-            println!(
-                "viewer: {} frames in {:.2} s = {:.1} fps shown (recording {:.1} fps × {}); late frames {}; per frame: tracker median {:.2} ms, decode + track + images median {:.2} ms, window pass median {:.2} ms, p95 {:.2} ms",
-                shown,
-                secs,
-                if secs > 0.0 { shown.saturating_sub(1) as f64 / secs } else { 0.0 },
-                v.camera.fps,
-                self.speed,
-                v.late,
-                med,
-                step_med,
-                self.playback.percentile_ms(0.5),
-                self.playback.percentile_ms(0.95),
-            );
-            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        if !(shot_done && frames_done) {
+            return;
         }
+        self.shot_state = 3;
+        ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        let Some(v) = self.view.as_ref() else {
+            println!("viewer: no recording opened");
+            return;
+        };
+        let secs = self
+            .playback
+            .started
+            .map_or(0.0, |s| s.elapsed().as_secs_f64());
+        let mut tm: Vec<u32> = self
+            .worker
+            .as_ref()
+            .and_then(|w| {
+                w.history()
+                    .lock()
+                    .ok()
+                    .map(|h| h.iter().flatten().map(|(_, t)| t.total_us).collect())
+            })
+            .unwrap_or_default();
+        tm.sort_unstable();
+        let med = tm.get(tm.len() / 2).copied().unwrap_or(0) as f64 / 1000.0;
+        let mut st = self.playback.step_us.clone();
+        st.sort_unstable();
+        let step_med = st.get(st.len() / 2).copied().unwrap_or(0) as f64 / 1000.0;
+        println!(
+            "viewer: {} frames in {:.2} s = {:.1} fps shown (recording {:.1} fps × {}); late frames {} (at {:?}); window passes {}; per frame: tracker median {:.2} ms, decode + track + images median {:.2} ms, window pass median {:.2} ms, p95 {:.2} ms",
+            shown,
+            secs,
+            if secs > 0.0 { shown.saturating_sub(1) as f64 / secs } else { 0.0 },
+            v.camera.fps,
+            self.speed,
+            v.late,
+            self.playback.late_at,
+            self.passes,
+            med,
+            step_med,
+            self.playback.percentile_ms(0.5),
+            self.playback.percentile_ms(0.95),
+        );
     }
 }
 
@@ -870,6 +933,7 @@ fn draw_skeleton_2d(
 impl eframe::App for ViewerApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let t0 = Instant::now();
+        self.passes += 1;
         let ctx = ui.ctx().clone();
         if let Some(p) = self.pending_open.take() {
             self.open(&ctx, &p);
@@ -898,6 +962,12 @@ impl eframe::App for ViewerApp {
             }
             if let Some(v) = &self.view {
                 pb.step_us.push(v.step_us + v.render_us);
+                if v.late > pb.late_seen {
+                    pb.late_seen = v.late;
+                    if pb.late_at.len() < 20 {
+                        pb.late_at.push(v.index);
+                    }
+                }
             }
         }
         self.update_texture(&ctx);

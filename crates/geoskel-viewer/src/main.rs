@@ -113,6 +113,8 @@ fn main() -> ExitCode {
             .with_inner_size([args.width, args.height])
             .with_drag_and_drop(true),
         renderer: eframe::Renderer::Glow,
+        // No per-pixel noise: cheaper on a software rasteriser, exact colours for tests.
+        dithering: false,
         ..Default::default()
     };
     let path = args.recording.clone();

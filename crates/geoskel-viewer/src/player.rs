@@ -126,8 +126,11 @@ pub fn summary_count(path: &Path, topic: &str) -> Option<u64> {
     use std::io::{Read, Seek};
     let mut file = std::fs::File::open(path).ok()?;
     let size = file.metadata().ok()?.len();
-    let mut reader =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(size)
+            .with_record_length_limit(geoskel_core::io::mcap_in::MAX_RECORD),
+    );
     while let Some(event) = reader.next_event() {
         match event.ok()? {
             SummaryReadEvent::ReadRequest(need) => {

@@ -58,7 +58,7 @@ pub fn depth_to_rgba(depth: &[u16], unit_m: f32, near_m: f32, far_m: f32, out: &
         *o = if d == 0 {
             Color32::BLACK
         } else {
-            let t = (d as f32).mul_add(a, b).clamp(0.0, (LUT - 1) as f32);
+            let t = (d as f32 * a + b).clamp(0.0, (LUT - 1) as f32);
             lut[t as usize]
         };
     }
@@ -95,8 +95,15 @@ pub const LIMB_COLORS: [Color32; 4] = [
 ];
 
 fn blend(a: Color32, b: Color32, t: f32) -> Color32 {
-    let m = |x: u8, y: u8| (x as f32 + (y as f32 - x as f32) * t + 0.5) as u8;
+    let w = (t.clamp(0.0, 1.0) * 256.0) as u32;
+    let m = |x: u8, y: u8| ((x as u32 * (256 - w) + y as u32 * w + 128) >> 8) as u8;
     Color32::from_rgb(m(a.r(), b.r()), m(a.g(), b.g()), m(a.b(), b.b()))
+}
+
+/// `c` darkened to `k / 256` of itself.
+fn darken(c: Color32, k: u32) -> Color32 {
+    let m = |x: u8| ((x as u32 * k) >> 8) as u8;
+    Color32::from_rgb(m(c.r()), m(c.g()), m(c.b()))
 }
 
 fn hsv(h: f32, s: f32, v: f32) -> Color32 {
@@ -123,7 +130,7 @@ pub fn overlay(tracker: &Tracker, ov: Overlays, out: &mut [Color32]) {
     if ov.dim_background {
         for (o, &z) in out[..n].iter_mut().zip(&fg.depth_m) {
             if z <= 0.0 {
-                *o = blend(*o, Color32::BLACK, 0.65);
+                *o = darken(*o, 90);
             }
         }
     }

@@ -175,8 +175,13 @@ fn recorded_pose_streams_are_shown_and_live_tracking_can_be_switched_on() {
     let mut text = String::new();
     for i in 0..rec.len() {
         rec.read_frame(i, &mut f).unwrap();
-        t.track(&f.depth, f.intensity.as_ref().map(|b| b.view()), f.stamp_ns, &mut pose)
-            .unwrap();
+        t.track(
+            &f.depth,
+            f.intensity.as_ref().map(|b| b.view()),
+            f.stamp_ns,
+            &mut pose,
+        )
+        .unwrap();
         write_pose_line(&mut text, &pose, PoseStreamOptions::default());
     }
     let poses = tmp("poses.jsonl");
@@ -218,15 +223,21 @@ fn recorded_pose_streams_are_shown_and_live_tracking_can_be_switched_on() {
 #[test]
 fn bad_input_is_a_message_naming_the_problem() {
     let missing = tmp("nothing-here");
-    let e = Player::open(&missing, &OpenOptions::default()).err().unwrap();
+    let e = Player::open(&missing, &OpenOptions::default())
+        .err()
+        .unwrap();
     assert!(e.contains("no such file"), "{e}");
     let not_mcap = tmp("text.mcap");
     std::fs::write(&not_mcap, "hello").unwrap();
-    let e = Player::open(&not_mcap, &OpenOptions::default()).err().unwrap();
+    let e = Player::open(&not_mcap, &OpenOptions::default())
+        .err()
+        .unwrap();
     assert!(e.to_lowercase().contains("mcap"), "{e}");
     let empty_dir = tmp("empty-folder");
     std::fs::create_dir_all(&empty_dir).unwrap();
-    let e = Player::open(&empty_dir, &OpenOptions::default()).err().unwrap();
+    let e = Player::open(&empty_dir, &OpenOptions::default())
+        .err()
+        .unwrap();
     assert!(e.contains("camera.json"), "{e}");
     let bad_poses = tmp("bad.jsonl");
     std::fs::write(&bad_poses, "{\"frame\": 0, \"state\": \"asleep\"}\n").unwrap();
@@ -234,12 +245,16 @@ fn bad_input_is_a_message_naming_the_problem() {
         poses: Some(bad_poses),
         ..OpenOptions::default()
     };
-    let e = Player::open(&fixture("tof_average_wave"), &opts).err().unwrap();
+    let e = Player::open(&fixture("tof_average_wave"), &opts)
+        .err()
+        .unwrap();
     assert!(e.contains("line 1") && e.contains("asleep"), "{e}");
     let opts = OpenOptions {
         background_png: Some(fixture("kinect_short_kick").join("background.png")),
         ..OpenOptions::default()
     };
-    let e = Player::open(&fixture("tof_average_wave"), &opts).err().unwrap();
+    let e = Player::open(&fixture("tof_average_wave"), &opts)
+        .err()
+        .unwrap();
     assert!(e.contains("expected a background of 204x204"), "{e}");
 }

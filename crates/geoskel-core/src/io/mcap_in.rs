@@ -66,6 +66,10 @@ impl std::io::Read for Counted {
 
 type Stream = mcap::io::MessageReader<BufReader<Counted>>;
 
+/// The largest MCAP record read: an image of the largest side geoskel takes, at
+/// 4 bytes a pixel (32FC1), and room for its header.
+pub const MAX_RECORD: usize = (crate::camera::MAX_IMAGE_SIDE as usize).pow(2) * 4 + (1 << 20);
+
 fn open_stream(path: &Path) -> Result<Stream> {
     Ok(open_counted(path)?.0)
 }
@@ -97,7 +101,12 @@ fn open_counted(path: &Path) -> Result<(Stream, std::sync::Arc<std::sync::atomic
         read: read.clone(),
     };
     Ok((
-        mcap::io::MessageReader::new(BufReader::with_capacity(1 << 16, counted)),
+        mcap::io::MessageReader::new_with_options(
+            BufReader::with_capacity(1 << 16, counted),
+            // A record's length comes from the file: without a limit a damaged or
+            // hostile file asks for any amount of memory (and aborts the process).
+            mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(MAX_RECORD),
+        ),
         read,
     ))
 }

@@ -335,6 +335,7 @@ impl ViewerApp {
         let img = ColorImage::new([c.width as usize, c.height as usize], v.pixels.clone());
         match &mut self.texture {
             // Created once, updated in place.
+            Some(t) if t.size() == img.size => t.set_partial([0, 0], img, TextureOptions::NEAREST),
             Some(t) => t.set(img, TextureOptions::NEAREST),
             None => self.texture = Some(ctx.load_texture("frame", img, TextureOptions::NEAREST)),
         }

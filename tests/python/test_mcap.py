@@ -244,3 +244,81 @@ def test_distortion_models(tmp_path):
     odd = tmp_path / "odd.mcap"
     write_bag(folder, odd, distortion=("fisheye_kb8", [0.1, 0, 0, 0]), frames_limit=3)
     bad([odd], 1, "expected the distortion model plumb_bob, rational_polynomial or equidistant", "fisheye_kb8")
+
+
+def _long_bag(tmp_path, repeat=60):
+    """The ToF fixture looped (``convert --repeat``): long enough to stop midway."""
+    convert = Path(TRACK).with_name("convert")
+    bag = tmp_path / "long.mcap"
+    subprocess.run([convert, FIXTURES[0], bag, "--repeat", str(repeat)], check=True,
+                   capture_output=True, timeout=600)
+    return bag
+
+
+def _stop_midway(args, sig, after_s=2.0):
+    import signal
+    import time
+    p = subprocess.Popen([TRACK, *map(str, args)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=120)
+    return p.returncode, out, err
+
+
+def _stream_poses(path):
+    """Every pose message the official streaming reader can read, and how it ended."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+    topics, poses, end = {}, [], None
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False).records:
+                if isinstance(rec, Channel):
+                    topics[rec.id] = rec.topic
+                elif isinstance(rec, Message) and topics.get(rec.channel_id) == "/geoskel/pose":
+                    poses.append(json.loads(rec.data))
+        except Exception as e:  # the unfinished chunk of a killed writer
+            end = e
+    return poses, end
+
+
+def test_interrupted_outputs_are_complete_up_to_where_they_stop(tmp_path):
+    import signal
+    bag = _long_bag(tmp_path)
+    bg = ["--background-topic", "/camera/camera/depth/background"]
+    # Ctrl-C: the loop stops after the frame in hand, both outputs are finished.
+    jl = tmp_path / "int.jsonl"
+    code, out, err = _stop_midway([bag, *bg, "--out", jl, "--json"], signal.SIGINT)
+    assert code == 130, err
+    summary = json.loads(out)
+    assert summary["interrupted"] is True
+    got = lines(jl)
+    assert 0 < len(got) == summary["frames"] < 3000
+    assert [p["frame"] for p in got] == list(range(len(got)))
+    mc = tmp_path / "int.mcap"
+    code, out, err = _stop_midway([bag, *bg, "--out", mc, "--json"], signal.SIGINT)
+    assert code == 130, err
+    n = json.loads(out)["frames"]
+    with open(mc, "rb") as f:
+        reader = make_reader(f)
+        stats = reader.get_summary().statistics
+        assert stats.message_count == 2 * n  # a pose and a marker array a frame
+        poses = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=["/geoskel/pose"])]
+    assert [p["frame"] for p in poses] == list(range(n))
+    # Killed outright: the JSON Lines end at the end of a line; the MCAP file reads
+    # (with the official streaming reader) up to its last finished chunk, at most a
+    # second behind.
+    jl = tmp_path / "kill.jsonl"
+    code, _, _ = _stop_midway([bag, *bg, "--out", jl, "--quiet"], signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    text = jl.read_text()
+    assert text.endswith("\n")
+    got = [json.loads(l) for l in text.splitlines()]
+    assert len(got) > 0 and [p["frame"] for p in got] == list(range(len(got)))
+    mc = tmp_path / "kill.mcap"
+    code, _, _ = _stop_midway([bag, *bg, "--out", mc, "--quiet"], signal.SIGKILL, after_s=3.0)
+    assert code == -signal.SIGKILL
+    poses, end = _stream_poses(mc)
+    assert len(poses) > 0, end
+    assert [p["frame"] for p in poses] == list(range(len(poses)))

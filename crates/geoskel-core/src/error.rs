@@ -43,6 +43,19 @@ pub enum Error {
         /// The value given.
         got: f64,
     },
+    /// Integer depth whose values are all within a few centimetres: metres stored
+    /// in a millimetre image (a 16UC1 image holding 0, 1, 2, 3 ...).
+    #[error("{what}: expected depth in units of {unit_m} m (millimetres in 16UC1), got values of at most {max} ({:.3} m) over {pixels} pixels: this looks like metres stored as integers", *max as f64 * unit_m)]
+    DepthScale {
+        /// The image (file, or topic and frame).
+        what: String,
+        /// Its largest value.
+        max: u16,
+        /// Pixels with a measurement.
+        pixels: usize,
+        /// The depth unit expected, metres.
+        unit_m: f64,
+    },
     /// An image could not be decoded.
     #[error("{path}: cannot decode image: {message}")]
     Decode {

@@ -106,6 +106,12 @@ fn main() -> ExitCode {
     let args = Args::parse();
     match run(&args) {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::Interrupted(n)) => {
+            eprintln!(
+                "track: interrupted after {n} frames; every line and message before it is written"
+            );
+            ExitCode::from(130)
+        }
         Ok(Outcome::Truncated(e)) => {
             eprintln!("track: warning: {e}; every frame before it was tracked and written");
             ExitCode::from(3)
@@ -119,6 +125,7 @@ fn main() -> ExitCode {
 
 enum Outcome {
     Done,
+    Interrupted(u64),
     Truncated(Error),
 }
 
@@ -414,7 +421,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
             };
             mcap_out = Some(PoseMcapWriter::create(out, &fid)?);
         } else {
-            jsonl = Some(std::io::BufWriter::new(
+            jsonl = Some(LineSink::new(
                 std::fs::File::create(out).map_err(|e| Error::io(out, e))?,
             ));
         }
@@ -442,7 +449,20 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
     let mut truncated = None;
     let copy = args.with_input;
     let mut intensity_frames = 0u64;
+    // Ctrl-C and SIGTERM end the loop after the frame in hand; the outputs are then
+    // finished as at the end of the recording.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone())
+            .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
+    }
+    let mut interrupted = false;
+    let mut last_mcap_flush = Instant::now();
     loop {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
         let more = {
             let mut on_message = |m: &mcap::Message| -> geoskel_core::error::Result<()> {
                 if copy {
@@ -476,12 +496,19 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
         if let Some(w) = jsonl.as_mut() {
             line.clear();
             write_pose_line(&mut line, &pose, opts);
-            w.write_all(line.as_bytes())
+            w.push(&line)
                 .map_err(|e| Error::io(args.out.as_ref().unwrap(), e))?;
         }
         if let Some(w) = mcap_out.as_mut() {
             w.write(&pose, frame.log_time_ns.max(0) as u64, opts)?;
+            // A finished chunk at least every second: killed, the file still reads up
+            // to there.
+            if last_mcap_flush.elapsed() >= FLUSH_EVERY {
+                w.flush()?;
+                last_mcap_flush = Instant::now();
+            }
         }
+
         match gt.as_mut() {
             Some(g) => {
                 if let Some(entry) = g.for_frame(frame.index as u64)? {
@@ -515,7 +542,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
         eprint!("\r{:60}\r", "");
     }
     if let Some(mut w) = jsonl {
-        w.flush()
+        w.flush_now()
             .map_err(|e| Error::io(args.out.as_ref().unwrap(), e))?;
     }
     if let Some(w) = mcap_out {
@@ -565,6 +592,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
             "mean_joint_error_m": (eval.joint_frames > 0).then(|| eval.mean_joint_error()),
             "output": args.out.as_ref().map(|p| p.display().to_string()),
             "truncated": truncated.as_ref().map(|e| e.to_string()),
+            "interrupted": interrupted,
             "peak_rss_kb": peak_rss_kb,
         });
         println!("{summary}");
@@ -618,10 +646,48 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
             println!("landmark errors: none (never left calibration)");
         }
     }
+    if interrupted {
+        return Ok(Outcome::Interrupted(eval.frames as u64));
+    }
     Ok(match truncated {
         Some(e) => Outcome::Truncated(e),
         None => Outcome::Done,
     })
+}
+
+/// How often buffered output reaches the file at the latest.
+const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// JSON Lines to a file in whole lines only: lines are gathered and written together
+/// (one `write` of complete lines, at 64 kB or each second), so that however the
+/// process ends, the file ends at the end of a line.
+struct LineSink {
+    file: std::fs::File,
+    buf: Vec<u8>,
+    last: Instant,
+}
+
+impl LineSink {
+    fn new(file: std::fs::File) -> Self {
+        LineSink {
+            file,
+            buf: Vec::with_capacity(1 << 17),
+            last: Instant::now(),
+        }
+    }
+    fn push(&mut self, line: &str) -> std::io::Result<()> {
+        self.buf.extend_from_slice(line.as_bytes());
+        if self.buf.len() >= 1 << 16 || self.last.elapsed() >= FLUSH_EVERY {
+            self.flush_now()?;
+        }
+        Ok(())
+    }
+    fn flush_now(&mut self) -> std::io::Result<()> {
+        self.file.write_all(&self.buf)?;
+        self.buf.clear();
+        self.last = Instant::now();
+        Ok(())
+    }
 }
 
 /// Peak resident memory of this process (Linux `VmHWM`), kB.

@@ -202,6 +202,13 @@ impl Recording {
         let path = self.root.join("depth").join(name);
         let (w, h) = super::read_png_u16(&path, &mut frame.depth)?;
         check_size(&path, &self.camera, w, h)?;
+        if index == 0 {
+            super::check_depth_scale(
+                || path.display().to_string(),
+                &frame.depth,
+                self.camera.depth_unit_m,
+            )?;
+        }
         frame.index = index;
         frame.stamp_ns = self.stamp_ns(index);
         frame.log_time_ns = frame.stamp_ns;

@@ -821,6 +821,19 @@ impl McapFrames {
             )));
         }
         img.depth_mm(out).map_err(e)?;
+        if index == 0 && img.encoding == "16UC1" {
+            super::check_depth_scale(
+                || {
+                    format!(
+                        "{}: topic {} frame 0",
+                        self.rec.path.display(),
+                        self.rec.depth_topic
+                    )
+                },
+                out,
+                0.001,
+            )?;
+        }
         if let Some(map) = &self.rec.undistort {
             *out = remap(out, map);
         }

@@ -166,6 +166,12 @@ impl PoseMcapWriter {
         self.w.write_to_known_channel(&header, &m.data).map_err(e)
     }
 
+    /// Ends the current chunk and writes everything so far to the file (a reader
+    /// then reads up to here even if the process dies before [`Self::finish`]).
+    pub fn flush(&mut self) -> Result<()> {
+        self.w.flush().map_err(|e| mcap_write_error(&self.path, e))
+    }
+
     /// Writes one frame's pose and markers at `log_time_ns` (the input depth
     /// message's), the markers stamped with the pose's `stamp_ns`.
     pub fn write(&mut self, pose: &Pose, log_time_ns: u64, opts: PoseStreamOptions) -> Result<()> {

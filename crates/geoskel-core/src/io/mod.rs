@@ -129,6 +129,28 @@ pub fn write_png_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Resu
     write_png::<image::Rgb<u8>>(path, width, height, data)
 }
 
+/// Refuses integer depth that cannot be in `unit_m` units: at least 100 pixels
+/// with a measurement, none farther than 5 cm (no depth camera sees a whole scene
+/// within 5 cm; metres written into a 16UC1 image look like this).
+pub fn check_depth_scale(what: impl FnOnce() -> String, depth: &[u16], unit_m: f64) -> Result<()> {
+    let (mut pixels, mut max) = (0usize, 0u16);
+    for &d in depth {
+        if d > 0 {
+            pixels += 1;
+            max = max.max(d);
+        }
+    }
+    if pixels >= 100 && (max as f64) * unit_m < 0.05 {
+        return Err(Error::DepthScale {
+            what: what(),
+            max,
+            pixels,
+            unit_m,
+        });
+    }
+    Ok(())
+}
+
 /// A background from frames of the empty scene: per pixel, the median of the frames'
 /// measurements (0 = none is ignored; 0 where no frame has one).
 pub fn median_background(frames: &[Vec<u16>]) -> Vec<u16> {

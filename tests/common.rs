@@ -1,6 +1,9 @@
 //! Shared helpers of the integration tests and the `evaluate` program: render a
 //! synthetic scene, track it, and score the result.
 
+#[path = "fuzz_harness.rs"]
+pub mod fuzz;
+
 use geoskel_core::eval::Evaluator;
 use geoskel_core::synth::{RenderedFrame, Scene};
 use geoskel_core::{Pose, Tracker, TrackerConfig};

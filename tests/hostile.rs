@@ -458,3 +458,33 @@ fn soak_a_recording_replayed_100_times_gives_the_same_output_in_flat_memory() {
         frames.len()
     );
 }
+
+/// The fuzz targets' kept corpus and every crash input kept as a regression, run
+/// through the targets' bodies: none may panic.
+#[test]
+fn the_fuzz_corpus_and_regressions_replay_cleanly() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz");
+    let targets: [(&str, fn(&[u8])); 4] = [
+        ("mcap_reader", geoskel_tests::fuzz::mcap_reader),
+        ("folder_reader", geoskel_tests::fuzz::folder_reader),
+        ("urdf", geoskel_tests::fuzz::urdf),
+        ("track", geoskel_tests::fuzz::track),
+    ];
+    for (name, run) in targets {
+        let mut n = 0;
+        for dir in ["corpus", "regressions"] {
+            let Ok(rd) = std::fs::read_dir(root.join(dir).join(name)) else {
+                continue;
+            };
+            let mut files: Vec<PathBuf> = rd.map(|e| e.unwrap().path()).collect();
+            files.sort();
+            for f in files {
+                let data = std::fs::read(&f).unwrap();
+                let r = std::panic::catch_unwind(|| run(&data));
+                assert!(r.is_ok(), "{name}: {} panicked", f.display());
+                n += 1;
+            }
+        }
+        assert!(n > 0, "{name}: no corpus in {}", root.display());
+    }
+}

@@ -351,3 +351,71 @@ fn ten_minutes_at_30_fps_in_constant_memory() {
         rss[1]
     );
 }
+
+/// A recording of a million frames (a 16×12 camera looking at an empty room, the
+/// frame looped by `convert --repeat`: the reader, the tracker's no-person path and
+/// the writer, a million times; the ten-minute test above covers a tracked person)
+/// is read in constant memory with its output streamed: a million complete JSON
+/// lines, and the peak resident memory of a thousand-frame run within 4 MB.
+#[test]
+fn a_million_frames_in_constant_memory_with_the_output_streamed() {
+    let folder = tmp("million-folder");
+    std::fs::create_dir_all(folder.join("depth")).unwrap();
+    std::fs::write(
+        folder.join("camera.json"),
+        r#"{"width": 16, "height": 12, "fx": 14.0, "fy": 14.0, "cx": 7.5, "cy": 5.5, "depth_unit_m": 0.001, "fps": 30}"#,
+    )
+    .unwrap();
+    // Out of range everywhere but a few pixels: nobody there.
+    let mut d = vec![0u16; 16 * 12];
+    d[5] = 9000;
+    geoskel_core::io::write_png_u16(&folder.join("depth/000000.png"), 16, 12, &d).unwrap();
+    let mut rss = Vec::new();
+    for n in [1_000u64, 1_000_000] {
+        let mcap = tmp(&format!("million-{n}.mcap"));
+        let out = tmp(&format!("million-{n}.jsonl"));
+        assert!(bin("convert")
+            .arg(&folder)
+            .arg(&mcap)
+            .args(["--repeat", &n.to_string()])
+            .stdout(std::process::Stdio::null())
+            .status()
+            .unwrap()
+            .success());
+        let s = json_summary(&[
+            mcap.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--no-timings".as_ref(),
+        ]);
+        assert_eq!(s["frames"].as_u64(), Some(n));
+        // Every line complete, one per frame, in order (read as a stream).
+        use std::io::BufRead;
+        let mut lines = 0u64;
+        for l in std::io::BufReader::new(std::fs::File::open(&out).unwrap()).lines() {
+            let l = l.unwrap();
+            if lines % 99_991 == 0 {
+                let v: serde_json::Value = serde_json::from_str(&l).unwrap();
+                assert_eq!(v["frame"].as_u64(), Some(lines));
+            }
+            lines += 1;
+        }
+        assert_eq!(lines, n);
+        let kb = s["peak_rss_kb"].as_u64().unwrap();
+        eprintln!(
+            "{n} frames: {:.1} s, peak RSS {:.1} MB, output {} MB",
+            s["wall_time_s"].as_f64().unwrap(),
+            kb as f64 / 1024.0,
+            std::fs::metadata(&out).unwrap().len() >> 20
+        );
+        rss.push(kb);
+        let _ = std::fs::remove_file(&mcap);
+        let _ = std::fs::remove_file(&out);
+    }
+    assert!(
+        rss[1] <= rss[0] + 4096,
+        "peak RSS grew from {} kB (1,000 frames) to {} kB (1,000,000)",
+        rss[0],
+        rss[1]
+    );
+}

@@ -17,7 +17,12 @@ pub struct Prepared {
 /// Calibrates a tracker on `profile`'s average person waving, then renders `n` frames
 /// of the motion for the timed loop.
 pub fn prepare(profile: CameraProfile, n: usize) -> Prepared {
-    let scene = Scene::new(profile, BodyShape::AVERAGE, Motion::Wave);
+    prepare_scene(Scene::new(profile, BodyShape::AVERAGE, Motion::Wave), n)
+}
+
+/// [`prepare`] for any scene (another distance, body or motion).
+pub fn prepare_scene(scene: Scene, n: usize) -> Prepared {
+    let profile = scene.profile;
     let k = profile.intrinsics();
     let bg = scene.render_background();
     let mut tracker = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).expect("tracker");

@@ -16,8 +16,13 @@ for t in "${targets[@]}"; do
   work="../target/fuzz-corpus/$t"
   mkdir -p "$work" "artifacts/$t"
   echo "== $t for ${secs}s"
+  # -malloc_limit_mb above the RSS limit: the mcap crate reserves a string's claimed
+  # (u32) length before reading it (address space that is never touched: see
+  # fuzz/regressions/mcap_reader/); RSS stays the real limit.
   cargo fuzz run "$t" "$work" "corpus/$t" -- \
-    -max_total_time="$secs" -rss_limit_mb=2048 -max_len=65536 -timeout=20 \
-    -artifact_prefix="artifacts/$t/" 2>&1 | tee "../target/fuzz-$t.log" | grep -E "^#[0-9]+ +(DONE|NEW)|ERROR|panicked|SUMMARY" | tail -3
-  grep -E "^#[0-9]+ +DONE|Done [0-9]+ runs" "../target/fuzz-$t.log" | tail -1 || true
+    -max_total_time="$secs" -rss_limit_mb=2048 -malloc_limit_mb=8192 -max_len=65536 \
+    -timeout=20 -artifact_prefix="artifacts/$t/" > "../target/fuzz-$t.log" 2>&1 || echo "   $t: FOUND A CRASH (see artifacts/$t/)"
+  grep -E "ERROR|SUMMARY" "../target/fuzz-$t.log" | head -3 || true
+  grep -E "^#[0-9]+" "../target/fuzz-$t.log" | tail -1 || true
+  echo "   corpus: $(ls "$work" | wc -l) inputs"
 done

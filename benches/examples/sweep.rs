@@ -1,0 +1,62 @@
+//! How the per-frame time grows with the number of foreground pixels: the Kinect
+//! profile's average person waving at distances from 4.6 m to 1.45 m (about 10,000 to
+//! 75,000 foreground pixels; below 2 m the image's edges crop the body), per-stage
+//! medians over `frames × passes` tracked frames:
+//! `cargo run --release -p geoskel-benches --example sweep [frames] [passes]`.
+
+use geoskel_benches::prepare_scene;
+use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
+use geoskel_core::{Pose, TrackState};
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let n: usize = a.first().and_then(|s| s.parse().ok()).unwrap_or(20);
+    let passes: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(3);
+    println!("| distance | foreground px | tracked | preprocess | graph | geodesic | landmarks | flow | ik | total |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for z in [4.6f32, 4.2, 3.6, 2.8, 2.3, 2.0, 1.8, 1.6, 1.45] {
+        let mut scene = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
+        scene.distance_m = z;
+        let mut p = prepare_scene(scene, n);
+        let mut pose = Pose::default();
+        let mut t: Vec<[u32; 7]> = Vec::new();
+        let mut tracked = 0;
+        let mut fg = 0u64;
+        let mut stamp = 0i64;
+        for _ in 0..passes {
+            for f in &p.frames {
+                stamp += 33_333_333;
+                p.tracker.track(f, None, stamp, &mut pose).unwrap();
+                let s = &pose.timings;
+                tracked += usize::from(pose.state == TrackState::Tracking);
+                fg += pose.foreground_pixels as u64;
+                t.push([
+                    s.preprocess_us,
+                    s.graph_us,
+                    s.geodesic_us,
+                    s.landmarks_us,
+                    s.flow_us,
+                    s.ik_us,
+                    s.total_us,
+                ]);
+            }
+        }
+        let med = |k: usize| {
+            let mut v: Vec<u32> = t.iter().map(|x| x[k]).collect();
+            v.sort_unstable();
+            v[v.len() / 2] as f64 / 1000.0
+        };
+        println!(
+            "| {z:.2} m | {} | {:.0}% | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            fg / t.len() as u64,
+            100.0 * tracked as f64 / t.len() as f64,
+            med(0),
+            med(1),
+            med(2),
+            med(3),
+            med(4),
+            med(5),
+            med(6)
+        );
+    }
+}

@@ -5,34 +5,7 @@ use geoskel_core::ik::{IkConfig, IkSolver};
 use geoskel_core::skeleton::{SkeletonModel, ROOT_DOFS};
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, RenderedFrame, Scene};
 use geoskel_core::{Pose, TrackState, Tracker, TrackerConfig};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use geoskel_tests::counting::{self, Counting};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -61,8 +34,7 @@ fn track_allocates_nothing_after_the_first_frame() {
                 &mut pose,
             )
             .unwrap();
-        ALLOCS.store(0, Ordering::SeqCst);
-        COUNTING.store(true, Ordering::SeqCst);
+        counting::start();
         for (i, f) in frames.iter().enumerate().skip(1) {
             let stamp = (i as f64 * 1e9 / k.fps) as i64;
             tracker
@@ -70,12 +42,12 @@ fn track_allocates_nothing_after_the_first_frame() {
                 .unwrap();
             states.push(pose.state);
         }
-        COUNTING.store(false, Ordering::SeqCst);
+        counting::set(false);
         assert!(
             tracker.flow_frames() > 0,
             "{profile:?}: the occlusion stage never ran"
         );
-        let n = ALLOCS.load(Ordering::SeqCst);
+        let n = counting::count();
         assert_eq!(
             n,
             0,
@@ -109,8 +81,7 @@ fn track_allocates_nothing_after_the_first_frame() {
     let mut targets = [None; 16];
     let mut q_prev = q.clone();
     let mut truth = q.clone();
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    counting::start();
     for frame in 0..50 {
         truth.copy_from_slice(&q_prev);
         truth[ROOT_DOFS + (frame % (d - ROOT_DOFS))] += 0.05;
@@ -121,6 +92,6 @@ fn track_allocates_nothing_after_the_first_frame() {
         solver.solve(&targets, &[1.0; 16], &q_prev, &mut q);
         q_prev.copy_from_slice(&q);
     }
-    COUNTING.store(false, Ordering::SeqCst);
-    assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "the IK fit allocated");
+    counting::set(false);
+    assert_eq!(counting::count(), 0, "the IK fit allocated");
 }

@@ -4,6 +4,63 @@
 #[path = "fuzz_harness.rs"]
 pub mod fuzz;
 
+/// A global allocator that counts the allocations of the threads that ask for it
+/// (tests run side by side): `#[global_allocator] static A: Counting = Counting;`,
+/// then [`counting::start`], [`counting::set`], [`counting::count`].
+pub mod counting {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// The allocator.
+    pub struct Counting;
+
+    thread_local! {
+        static ON: Cell<bool> = const { Cell::new(false) };
+    }
+    static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+    fn note() {
+        if ON.with(Cell::get) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    // SAFETY: every call is forwarded unchanged to the system allocator.
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            note();
+            // SAFETY: as the caller promised.
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            // SAFETY: as the caller promised.
+            unsafe { System.dealloc(ptr, layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            note();
+            // SAFETY: as the caller promised.
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+    }
+
+    /// Zero the count and count this thread's allocations from now.
+    pub fn start() {
+        ALLOCS.store(0, Ordering::SeqCst);
+        set(true);
+    }
+
+    /// Count this thread's allocations (or stop).
+    pub fn set(on: bool) {
+        ON.with(|c| c.set(on));
+    }
+
+    /// Allocations counted since [`start`].
+    pub fn count() -> usize {
+        ALLOCS.load(Ordering::SeqCst)
+    }
+}
+
 use geoskel_core::eval::Evaluator;
 use geoskel_core::synth::{RenderedFrame, Scene};
 use geoskel_core::{Pose, Tracker, TrackerConfig};

@@ -8,48 +8,9 @@ use geoskel_core::pose::MAX_DOFS;
 use geoskel_core::skeleton::SkeletonModel;
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, RenderedFrame, Scene};
 use geoskel_core::{Error, Intensity, Intrinsics, Pose, TrackState, Tracker, TrackerConfig};
+use geoskel_tests::counting::{self, Counting};
 use proptest::prelude::*;
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-/// Counting is on for the soak test's thread only (the other tests run beside it).
-struct ThreadFlag;
-impl ThreadFlag {
-    fn load(&self, _: Ordering) -> bool {
-        COUNT_HERE.with(|c| c.get())
-    }
-    fn store(&self, v: bool, _: Ordering) {
-        COUNT_HERE.with(|c| c.set(v));
-    }
-}
-thread_local! {
-    static COUNT_HERE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-static COUNTING: ThreadFlag = ThreadFlag;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -394,8 +355,7 @@ fn soak_a_recording_replayed_100_times_gives_the_same_output_in_flat_memory() {
         // Each pass is a new recording for the tracker: reset, then every frame.
         t.reset();
         if pass == 1 {
-            ALLOCS.store(0, Ordering::SeqCst);
-            COUNTING.store(true, Ordering::SeqCst);
+            counting::start();
         }
         for (i, f) in frames.iter().enumerate() {
             t.track(
@@ -412,7 +372,7 @@ fn soak_a_recording_replayed_100_times_gives_the_same_output_in_flat_memory() {
             }
         }
         if pass > 0 {
-            COUNTING.store(false, Ordering::SeqCst);
+            counting::set(false);
             for (i, (a, b)) in first.iter().zip(&last).enumerate() {
                 let (mut a, mut b) = (*a, *b);
                 a.timings = Default::default();
@@ -422,16 +382,16 @@ fn soak_a_recording_replayed_100_times_gives_the_same_output_in_flat_memory() {
                 b.frame = a.frame;
                 assert_eq!(a, b, "pass {pass}, frame {i}: not the first pass's pose");
             }
-            COUNTING.store(true, Ordering::SeqCst);
+            counting::set(true);
         }
         if pass % 10 == 9 {
-            COUNTING.store(false, Ordering::SeqCst);
+            counting::set(false);
             rss.push(statm_rss_kb());
-            COUNTING.store(true, Ordering::SeqCst);
+            counting::set(true);
         }
     }
-    COUNTING.store(false, Ordering::SeqCst);
-    let allocs = ALLOCS.load(Ordering::SeqCst);
+    counting::set(false);
+    let allocs = counting::count();
     assert_eq!(
         allocs,
         0,

@@ -22,27 +22,10 @@ fn main() {
         for f in &p.frames {
             stamp += 33_333_333;
             p.tracker.track(f, None, stamp, &mut pose).unwrap();
-            let s = &pose.timings;
-            t.push([
-                s.preprocess_us,
-                s.graph_us,
-                s.geodesic_us,
-                s.landmarks_us,
-                s.flow_us,
-                s.ik_us,
-                s.total_us,
-            ]);
+            t.push(pose.timings.stages().map(|(_, us)| us));
         }
     }
-    let names = [
-        "preprocess",
-        "graph",
-        "geodesic",
-        "landmarks",
-        "flow",
-        "ik",
-        "total",
-    ];
+    let names = pose.timings.stages().map(|(name, _)| name);
     println!(
         "{} ({} foreground px), {} frames:",
         profile.name(),

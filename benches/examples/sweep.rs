@@ -27,18 +27,9 @@ fn main() {
             for f in &p.frames {
                 stamp += 33_333_333;
                 p.tracker.track(f, None, stamp, &mut pose).unwrap();
-                let s = &pose.timings;
                 tracked += usize::from(pose.state == TrackState::Tracking);
                 fg += pose.foreground_pixels as u64;
-                t.push([
-                    s.preprocess_us,
-                    s.graph_us,
-                    s.geodesic_us,
-                    s.landmarks_us,
-                    s.flow_us,
-                    s.ik_us,
-                    s.total_us,
-                ]);
+                t.push(pose.timings.stages().map(|(_, us)| us));
             }
         }
         let med = |k: usize| {

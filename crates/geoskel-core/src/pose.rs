@@ -124,6 +124,22 @@ pub struct Timings {
     pub total_us: u32,
 }
 
+impl Timings {
+    /// Each stage with its name as the pose stream writes it (`timings_us`), the
+    /// whole frame last.
+    pub fn stages(&self) -> [(&'static str, u32); 7] {
+        [
+            ("preprocess", self.preprocess_us),
+            ("graph", self.graph_us),
+            ("geodesic", self.geodesic_us),
+            ("landmarks", self.landmarks_us),
+            ("flow", self.flow_us),
+            ("ik", self.ik_us),
+            ("total", self.total_us),
+        ]
+    }
+}
+
 /// Most degrees of freedom a body model may have (the length of
 /// [`Pose::joint_angles`]).
 pub const MAX_DOFS: usize = 64;

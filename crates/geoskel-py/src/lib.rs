@@ -271,15 +271,7 @@ impl Pose {
     fn timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = &self.inner.timings;
         let d = PyDict::new(py);
-        for (k, v) in [
-            ("preprocess", t.preprocess_us),
-            ("graph", t.graph_us),
-            ("geodesic", t.geodesic_us),
-            ("landmarks", t.landmarks_us),
-            ("flow", t.flow_us),
-            ("ik", t.ik_us),
-            ("total", t.total_us),
-        ] {
+        for (k, v) in t.stages() {
             d.set_item(k, v)?;
         }
         Ok(d)

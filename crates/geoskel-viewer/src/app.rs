@@ -494,7 +494,7 @@ impl ViewerApp {
         ui.label(egui::RichText::new("This frame, ms").strong());
         if let Some(t) = s.timings {
             egui::Grid::new("timings").num_columns(2).show(ui, |ui| {
-                for (k, (name, us)) in stages(&t).iter().enumerate() {
+                for (k, (name, us)) in t.stages().iter().enumerate() {
                     ui.colored_label(STAGE_COLORS[k], *name);
                     ui.monospace(format!("{:7.2}", *us as f32 / 1000.0));
                     ui.end_row();
@@ -699,7 +699,7 @@ impl ViewerApp {
             for (i, e) in h.iter().enumerate() {
                 let Some((_, t)) = e else { continue };
                 let c = (i * cols / n).min(cols - 1);
-                for (k, (_, us)) in stages(t).iter().enumerate() {
+                for (k, (_, us)) in t.stages().iter().enumerate() {
                     let ms = *us as f32 / 1000.0;
                     let x = &mut series[k][c];
                     *x = if x.is_nan() { ms } else { x.max(ms) };
@@ -881,18 +881,6 @@ const STAGE_COLORS: [Color32; 7] = [
     Color32::from_rgb(255, 120, 100),
     Color32::WHITE,
 ];
-
-fn stages(t: &geoskel_core::Timings) -> [(&'static str, u32); 7] {
-    [
-        ("preprocess", t.preprocess_us),
-        ("graph", t.graph_us),
-        ("geodesic", t.geodesic_us),
-        ("landmarks", t.landmarks_us),
-        ("flow", t.flow_us),
-        ("ik", t.ik_us),
-        ("total", t.total_us),
-    ]
-}
 
 fn draw_skeleton_2d(
     painter: &egui::Painter,

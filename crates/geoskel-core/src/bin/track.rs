@@ -36,7 +36,8 @@ const BUNDLED: &str = concat!(
 ///
 /// Exit status: 0 success; 1 an error (nothing or not all was written, see the
 /// message); 2 bad command line; 3 the input ended early (a truncated file): every
-/// frame before was tracked and written.
+/// frame before was tracked and written; 130 stopped by Ctrl-C or SIGTERM: the
+/// outputs are finished up to the frame in hand.
 #[derive(Parser, Debug)]
 #[command(name = "track", version, verbatim_doc_comment)]
 struct Args {

@@ -186,9 +186,24 @@ impl Worker {
     /// The newest message, if one came since the last call (older ones recycled).
     pub fn latest(&self) -> Option<Result<Box<View>, String>> {
         let mut last: Option<Result<Box<View>, String>> = None;
-        while let Ok(m) = self.rx.try_recv() {
-            if let Some(Ok(old)) = last.replace(m) {
-                self.send(Cmd::Recycle(old));
+        loop {
+            match self.rx.try_recv() {
+                Ok(m) => {
+                    if let Some(Ok(old)) = last.replace(m) {
+                        self.send(Cmd::Recycle(old));
+                    }
+                }
+                Err(mpsc::TryRecvError::Empty) => break,
+                Err(mpsc::TryRecvError::Disconnected) => {
+                    // Ended without a word: it can only have panicked.
+                    if last.is_none() && self.thread.as_ref().is_some_and(|t| t.is_finished()) {
+                        last = Some(Err(format!(
+                            "{}: the playback thread stopped unexpectedly",
+                            self.path.display()
+                        )));
+                    }
+                    break;
+                }
             }
         }
         last
@@ -385,6 +400,11 @@ fn run(
                 match c {
                     Cmd::Recycle(v) => spare.push(v),
                     Cmd::Play(on) => {
+                        // Play at the last frame starts again from the first.
+                        if on && !playing && player.index() + 1 >= player.len() {
+                            let _ = player.go_to(0);
+                            redraw = true;
+                        }
                         playing = on;
                         next_due = None;
                         if !on {

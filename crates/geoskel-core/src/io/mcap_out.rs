@@ -353,25 +353,11 @@ impl<W: Write + Seek> DepthMcapWriter<W> {
         intensity: Option<&super::IntensityBuf>,
     ) -> mcap::McapResult<()> {
         let t = stamp_ns.max(0) as u64;
-        let (w, h) = (self.info.width, self.info.height);
         self.info.stamp_ns = stamp_ns;
         ros::write_camera_info(&mut self.cdr, &self.info);
         self.put(self.info_ch, t)?;
-        self.bytes.clear();
-        self.bytes
-            .extend(depth_mm.iter().flat_map(|v| v.to_le_bytes()));
-        let fid = self.info.frame_id.clone();
-        ros::write_image(
-            &mut self.cdr,
-            stamp_ns,
-            &fid,
-            w,
-            h,
-            "16UC1",
-            2 * w,
-            &self.bytes,
-        );
-        self.put(self.depth_ch, t)?;
+        self.depth_bytes(depth_mm);
+        self.put_image(self.depth_ch, stamp_ns, "16UC1", 2)?;
         if let Some(i) = intensity {
             use super::IntensityBuf as I;
             self.bytes.clear();
@@ -389,20 +375,39 @@ impl<W: Write + Seek> DepthMcapWriter<W> {
                     ("rgb8", 3)
                 }
             };
-            ros::write_image(
-                &mut self.cdr,
-                stamp_ns,
-                &fid,
-                w,
-                h,
-                enc,
-                bpp * w,
-                &self.bytes,
-            );
-            self.put(self.intensity_ch, t)?;
+            self.put_image(self.intensity_ch, stamp_ns, enc, bpp)?;
         }
         self.seq = self.seq.wrapping_add(1);
         Ok(())
+    }
+
+    /// Depth in millimetres into the image buffer, little-endian.
+    fn depth_bytes(&mut self, depth_mm: &[u16]) {
+        self.bytes.clear();
+        self.bytes
+            .extend(depth_mm.iter().flat_map(|v| v.to_le_bytes()));
+    }
+
+    /// The image buffer as a `sensor_msgs/msg/Image` of the camera's size on `ch`.
+    fn put_image(
+        &mut self,
+        ch: u16,
+        stamp_ns: i64,
+        encoding: &str,
+        bytes_per_pixel: u32,
+    ) -> mcap::McapResult<()> {
+        let (w, h) = (self.info.width, self.info.height);
+        ros::write_image(
+            &mut self.cdr,
+            stamp_ns,
+            &self.info.frame_id,
+            w,
+            h,
+            encoding,
+            bytes_per_pixel * w,
+            &self.bytes,
+        );
+        self.put(ch, stamp_ns.max(0) as u64)
     }
 
     /// Writes the empty scene's depth (millimetres) once, on `{ns}/depth/background`
@@ -415,22 +420,8 @@ impl<W: Write + Seek> DepthMcapWriter<W> {
             "cdr",
             &meta,
         )?;
-        let (w, h) = (self.info.width, self.info.height);
-        self.bytes.clear();
-        self.bytes
-            .extend(depth_mm.iter().flat_map(|v| v.to_le_bytes()));
-        let fid = self.info.frame_id.clone();
-        ros::write_image(
-            &mut self.cdr,
-            stamp_ns,
-            &fid,
-            w,
-            h,
-            "16UC1",
-            2 * w,
-            &self.bytes,
-        );
-        self.put(ch, stamp_ns.max(0) as u64)
+        self.depth_bytes(depth_mm);
+        self.put_image(ch, stamp_ns, "16UC1", 2)
     }
 
     /// Finishes the file.

@@ -3,37 +3,16 @@
 //! again from the start), recorded pose streams, and bad input as messages.
 
 use geoskel_core::io::mcap_out::{DepthMcapWriter, DEFAULT_NAMESPACE};
-use geoskel_core::io::{write_pose_line, Frame, PoseStreamOptions, Recording};
-use geoskel_core::{Pose, Tracker, TrackerConfig};
+use geoskel_core::io::{Frame, Recording};
 use geoskel_viewer::player::{summary_count, OpenOptions, Player};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures")
-        .join(name)
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("geoskel-viewer-test-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
+mod common;
+use common::{fixture, pose_stream, tmp, track_folder};
 
 /// The tracker run directly over a folder: every frame's joints.
 fn direct(path: &Path) -> Vec<Option<[[f32; 3]; 16]>> {
-    let rec = Recording::open(path).unwrap();
-    let mut t = Tracker::new(TrackerConfig::default(), *rec.camera(), rec.background()).unwrap();
-    let mut f = Frame::default();
-    let mut pose = Pose::default();
-    (0..rec.len())
-        .map(|i| {
-            rec.read_frame(i, &mut f).unwrap();
-            let int = f.intensity.as_ref().map(|b| b.view());
-            t.track(&f.depth, int, f.stamp_ns, &mut pose).unwrap();
-            pose.joints
-        })
-        .collect()
+    track_folder(path).iter().map(|p| p.joints).collect()
 }
 
 fn play_all(p: &mut Player) -> Vec<Option<[[f32; 3]; 16]>> {
@@ -168,22 +147,7 @@ fn recorded_pose_streams_are_shown_and_live_tracking_can_be_switched_on() {
     let path = fixture("tof_average_wave");
     let want = direct(&path);
     // A pose stream as `track --out` writes it.
-    let rec = Recording::open(&path).unwrap();
-    let mut t = Tracker::new(TrackerConfig::default(), *rec.camera(), rec.background()).unwrap();
-    let mut f = Frame::default();
-    let mut pose = Pose::default();
-    let mut text = String::new();
-    for i in 0..rec.len() {
-        rec.read_frame(i, &mut f).unwrap();
-        t.track(
-            &f.depth,
-            f.intensity.as_ref().map(|b| b.view()),
-            f.stamp_ns,
-            &mut pose,
-        )
-        .unwrap();
-        write_pose_line(&mut text, &pose, PoseStreamOptions::default());
-    }
+    let text = pose_stream(&path);
     let poses = tmp("poses.jsonl");
     std::fs::write(&poses, &text).unwrap();
     let opts = OpenOptions {

@@ -9,17 +9,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures")
-        .join(name)
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("geoskel-viewer-shot-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
+mod common;
+use common::{fixture, pose_stream, tmp};
 
 struct Xvfb {
     child: Child,
@@ -133,35 +124,6 @@ impl Shot {
         }
         n
     }
-}
-
-/// The pose stream `track --out` writes for a folder.
-fn pose_stream(path: &Path) -> String {
-    use geoskel_core::io::{write_pose_line, Frame, PoseStreamOptions, Recording};
-    let rec = Recording::open(path).unwrap();
-    let mut t = geoskel_core::Tracker::new(
-        geoskel_core::TrackerConfig::default(),
-        *rec.camera(),
-        rec.background(),
-    )
-    .unwrap();
-    let (mut f, mut pose, mut text) = (
-        Frame::default(),
-        geoskel_core::Pose::default(),
-        String::new(),
-    );
-    for i in 0..rec.len() {
-        rec.read_frame(i, &mut f).unwrap();
-        t.track(
-            &f.depth,
-            f.intensity.as_ref().map(|b| b.view()),
-            f.stamp_ns,
-            &mut pose,
-        )
-        .unwrap();
-        write_pose_line(&mut text, &pose, PoseStreamOptions::default());
-    }
-    text
 }
 
 fn near(c: [u8; 3], want: [u8; 3], tol: i32) -> bool {

@@ -10,42 +10,98 @@ fn config(flow: bool) -> TrackerConfig {
     c
 }
 
+/// [`config`] without the islands' bridges (the graph of Eq. 1 alone).
+fn config_no_islands(flow: bool) -> TrackerConfig {
+    let mut c = config(flow);
+    c.graph.island_max_gap_m = 0.0;
+    c
+}
+
 /// A hand passing in front of the body, time-of-flight profile, three bodies: the
 /// frames in which both hands are found (within 60 mm of their tips) while one is in
-/// front of the body, with the flow stage and without.
+/// front of the body. As shipped (flow stage and islands) at least 90% (issue 4's
+/// bar), and not fewer than without the flow; and on the graph of Eq. 1 alone (no
+/// islands) the flow stage is what finds the hand (30 points more than without).
 #[test]
 fn flow_finds_hands_in_front_of_the_body() {
-    let (mut on, mut off, mut frames) = (0usize, 0usize, 0usize);
+    let mut both = [0usize; 4];
+    let mut frames = 0usize;
     for body in BodyShape::ALL {
         let scene = Scene::new(CameraProfile::TimeOfFlight, body, Motion::HandFront);
         let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
-        let with = geoskel_tests::track_frames(&scene, &rendered, config(true));
-        let without = geoskel_tests::track_frames(&scene, &rendered, config(false));
-        assert!(with.flow_frames > 0, "{body:?}: the flow never ran");
-        assert_eq!(without.flow_frames, 0);
-        assert_eq!(with.eval.occlusion.frames, without.eval.occlusion.frames);
-        frames += with.eval.occlusion.frames;
-        on += with.eval.occlusion.both_hands;
-        off += without.eval.occlusion.both_hands;
+        let runs = [
+            config(true),
+            config(false),
+            config_no_islands(true),
+            config_no_islands(false),
+        ]
+        .map(|c| geoskel_tests::track_frames(&scene, &rendered, c));
+        assert!(runs[0].flow_frames > 0, "{body:?}: the flow never ran");
+        assert!(runs[2].flow_frames > 0, "{body:?}: the flow never ran");
+        assert_eq!(runs[1].flow_frames, 0);
+        for (b, r) in both.iter_mut().zip(&runs) {
+            assert_eq!(r.eval.occlusion.frames, runs[0].eval.occlusion.frames);
+            *b += r.eval.occlusion.both_hands;
+        }
+        frames += runs[0].eval.occlusion.frames;
         println!(
-            "{:.2} m: both hands in {} / {} occluded frames with flow, {} without",
+            "{:.2} m: both hands in {} / {} occluded frames (flow + islands), {} (islands), \
+             {} (flow), {} (neither)",
             body.height_m,
-            with.eval.occlusion.both_hands,
-            with.eval.occlusion.frames,
-            without.eval.occlusion.both_hands
+            runs[0].eval.occlusion.both_hands,
+            runs[0].eval.occlusion.frames,
+            runs[1].eval.occlusion.both_hands,
+            runs[2].eval.occlusion.both_hands,
+            runs[3].eval.occlusion.both_hands,
         );
     }
     assert!(frames > 100, "only {frames} occluded frames");
-    let (r_on, r_off) = (on as f64 / frames as f64, off as f64 / frames as f64);
+    let r = both.map(|b| b as f64 / frames as f64);
     println!(
-        "both hands: {:.1}% with flow, {:.1}% without",
-        100.0 * r_on,
-        100.0 * r_off
+        "both hands: {:.1}% flow + islands, {:.1}% islands, {:.1}% flow, {:.1}% neither",
+        100.0 * r[0],
+        100.0 * r[1],
+        100.0 * r[2],
+        100.0 * r[3]
     );
     assert!(
-        r_on >= r_off + 0.3 && r_on >= 0.8,
-        "with flow {r_on:.3}, without {r_off:.3}"
+        r[0] >= 0.9 && r[0] >= r[1],
+        "shipped {:.3}, without flow {:.3}",
+        r[0],
+        r[1]
     );
+    assert!(
+        r[2] >= r[3] + 0.3,
+        "flow alone {:.3}, neither {:.3}",
+        r[2],
+        r[3]
+    );
+}
+
+/// Fists punched toward the camera are seen end-on and part from the body in the
+/// graph of Eq. 1 (time of flight, 10 fps, 1.75 m): the islands' bridges give both
+/// back in at least 95% of the occluded frames, far more than without.
+#[test]
+fn islands_give_back_fists_punched_at_the_camera() {
+    let scene = Scene::new(
+        CameraProfile::TimeOfFlight,
+        BodyShape::AVERAGE,
+        Motion::Punch,
+    );
+    let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
+    let with = geoskel_tests::track_frames(&scene, &rendered, config(true));
+    let without = geoskel_tests::track_frames(&scene, &rendered, config_no_islands(true));
+    let (a, b) = (
+        with.eval.occlusion.both_hands_rate(),
+        without.eval.occlusion.both_hands_rate(),
+    );
+    println!(
+        "punch, ToF, 1.75 m: both hands {:.1}% with islands, {:.1}% without",
+        100.0 * a,
+        100.0 * b
+    );
+    assert!(with.eval.occlusion.frames > 30);
+    assert!(a >= 0.95 && a >= b + 0.1, "with {a:.3}, without {b:.3}");
 }
 
 /// Two runs over a sequence in which the flow, the maps, the cuts and the bridges
@@ -70,9 +126,10 @@ fn occlusion_stage_is_deterministic() {
     }
 }
 
-/// Fists punching toward the camera at 10 fps: the guard hand at the chin never parts
-/// from the head as a region of its own, and the carried map's tip is what finds it.
-/// Both hands in the occluded frames, with the carried tips and without them.
+/// Fists punching toward the camera at 10 fps on the graph of Eq. 1 alone (no
+/// islands): the guard hand at the chin never parts from the head as a region of its
+/// own, and the carried map's tip is what finds it. Both hands in the occluded
+/// frames, with the carried tips and without them.
 #[test]
 fn carried_tips_find_both_fists_of_a_punch() {
     let scene = Scene::new(
@@ -81,8 +138,8 @@ fn carried_tips_find_both_fists_of_a_punch() {
         Motion::Punch,
     );
     let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
-    let with = geoskel_tests::track_frames(&scene, &rendered, config(true));
-    let mut no_tips = config(true);
+    let with = geoskel_tests::track_frames(&scene, &rendered, config_no_islands(true));
+    let mut no_tips = config_no_islands(true);
     no_tips.occlusion.carry_tip_band_m = 0.0;
     let without = geoskel_tests::track_frames(&scene, &rendered, no_tips);
     let (a, b) = (

@@ -217,7 +217,8 @@ impl BucketQueue {
         if !(width > 0.0 && width.is_finite() && heaviest.is_finite()) {
             return false;
         }
-        let ring = (heaviest / width).ceil() as usize + 2;
+        // A power of two, so that the slot is a mask, not a division.
+        let ring = ((heaviest / width).ceil() as usize + 2).next_power_of_two();
         if ring > MAX_RING {
             return false;
         }
@@ -256,7 +257,7 @@ impl BucketQueue {
         } else {
             self.len += 1;
         }
-        let s = self.bucket(d) % self.ring;
+        let s = self.bucket(d) & (self.ring - 1);
         let h = self.heads[s];
         self.next[n] = h;
         self.prev[n] = NONE;
@@ -273,10 +274,11 @@ impl BucketQueue {
         if self.len == 0 {
             return None;
         }
-        let mut s = self.cur % self.ring;
+        let mask = self.ring - 1;
+        let mut s = self.cur & mask;
         while self.heads[s] == NONE {
             self.cur += 1;
-            s = self.cur % self.ring;
+            s = self.cur & mask;
         }
         let node = self.heads[s];
         let n = node as usize;

@@ -34,6 +34,20 @@ pub struct GraphConfig {
     /// (`delta_px × (z₁ + z₂) / 2 / f`), so that surfaces seen at grazing angles by
     /// low-resolution cameras stay connected. 0 gives Eq. 1's fixed δ. Default 5.
     pub delta_px: f32,
+    /// Parts of the person the graph leaves unconnected (a limb seen end-on, the
+    /// head behind raised forearms) are joined to the rest by their shortest 3D gap
+    /// up to this length, metres ([`crate::islands`]); 0 turns it off. Default 0.25.
+    pub island_max_gap_m: f32,
+    /// Smallest island joined, m² of surface as seen. Default 0.003 (a fist seen
+    /// end-on is about 0.005).
+    pub island_min_area_m2: f32,
+    /// An island is joined wherever its border comes within this much of its
+    /// shortest gap (along the whole line where it is attached), metres. Default 0.03.
+    pub island_slack_m: f32,
+    /// Separate places (15 cm apart on the island) an island may be attached at,
+    /// 1–3. Default 1: two (crossed forearms joined at both elbows) was measured
+    /// and is worse on a hand swept in front of the body (README).
+    pub island_attachments: usize,
 }
 
 impl Default for GraphConfig {
@@ -41,6 +55,10 @@ impl Default for GraphConfig {
         GraphConfig {
             delta_m: 0.05,
             delta_px: 5.0,
+            island_max_gap_m: 0.25,
+            island_min_area_m2: 0.003,
+            island_slack_m: 0.03,
+            island_attachments: 1,
         }
     }
 }
@@ -254,7 +272,7 @@ mod tests {
             let mut fg = Foreground::new(w, h);
             pre.run(&depth, &mut fg);
             let mut g = Graph::new(w, h);
-            let cfg = GraphConfig { delta_m: delta, delta_px };
+            let cfg = GraphConfig { delta_m: delta, delta_px, ..Default::default() };
             let inv_f = 1.0 / 30.0;
             build_graph(&cfg, &fg, inv_f, &mut g);
             let mut count = 0;

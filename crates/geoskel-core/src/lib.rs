@@ -38,6 +38,7 @@ pub mod flow;
 pub mod geodesic;
 pub mod graph;
 pub mod ik;
+pub mod islands;
 pub mod landmarks;
 pub mod occlusion;
 pub mod person;

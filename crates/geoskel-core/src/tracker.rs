@@ -156,6 +156,7 @@ pub struct Tracker {
     heap: RadixHeap,
     buckets: BucketQueue,
     map: GeodesicMap,
+    islands: crate::islands::Islands,
     comps: ComponentScratch,
     ext: Extremities,
     state: TrackState,
@@ -346,6 +347,7 @@ impl Tracker {
             heap: RadixHeap::new(n),
             buckets: BucketQueue::new(n),
             map: GeodesicMap::new(n),
+            islands: crate::islands::Islands::new(w, h),
             comps: ComponentScratch::new(n),
             ext: Extremities::default(),
             state: TrackState::Calibrating,
@@ -557,6 +559,7 @@ impl Tracker {
         };
         if let Some(c) = self.center_node {
             self.geodesics_from(c);
+            self.join_islands(c);
         } else {
             self.map.settled = 0;
         }
@@ -640,6 +643,32 @@ impl Tracker {
             &mut self.heap,
             &mut self.map,
         );
+    }
+
+    /// Joins the parts of the person the graph left unconnected by their shortest
+    /// gaps ([`crate::islands`]) and runs Dijkstra again; islands reached only
+    /// through others come in the next of up to three rounds.
+    fn join_islands(&mut self, c: u32) {
+        if !(self.config.graph.island_max_gap_m > 0.0) {
+            return;
+        }
+        for _ in 0..3 {
+            if self.map.settled >= self.fg.count {
+                return;
+            }
+            let inv = (self.proj.inv_fx, self.proj.inv_fy);
+            let n = self.islands.bridge(
+                &mut self.graph,
+                &self.fg,
+                &self.map,
+                inv,
+                &self.config.graph,
+            );
+            if n == 0 {
+                return;
+            }
+            self.geodesics_from(c);
+        }
     }
 
     fn nearest_to_centroid(&self, exclude: [bool; 4]) -> Option<u32> {
@@ -1557,6 +1586,27 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     pos("preprocess.max_depth_m", c.preprocess.max_depth_m)?;
     pos("calibration.tau_step_m", c.calibration.tau_step_m)?;
     pos("calibration.tau_max_m", c.calibration.tau_max_m)?;
+    let non_neg = |field, v: f32| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(Error::Config {
+                field,
+                expected: "a finite value >= 0",
+                got: v as f64,
+            })
+        }
+    };
+    non_neg("graph.island_max_gap_m", c.graph.island_max_gap_m)?;
+    non_neg("graph.island_min_area_m2", c.graph.island_min_area_m2)?;
+    non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
+    if !(1..=crate::islands::MAX_ANCHORS).contains(&c.graph.island_attachments) {
+        return Err(Error::Config {
+            field: "graph.island_attachments",
+            expected: "1, 2 or 3",
+            got: c.graph.island_attachments as f64,
+        });
+    }
     if !(c.preprocess.min_depth_m >= 0.0 && c.preprocess.min_depth_m < c.preprocess.max_depth_m) {
         return Err(Error::Config {
             field: "preprocess.min_depth_m",

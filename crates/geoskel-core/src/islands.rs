@@ -1,0 +1,484 @@
+//! Islands: parts of the person the graph of Eq. 1 leaves unconnected, joined back
+//! by their shortest 3D gap.
+//!
+//! A limb pointing at the camera is seen end-on: its sides are nearly parallel to
+//! the viewing rays, neighbouring pixels there lie farther apart than δ, and the
+//! graph loses every edge between the limb and the body. Forearms raised across the
+//! face cut off the head, both forearms and the hands that way; a fist punched
+//! toward the camera becomes a disc of its own. Dijkstra from the body centre then
+//! never reaches them and they can give no landmark.
+//!
+//! After the first Dijkstra, every unreached part of the foreground (a connected
+//! component of the graph) of a useful size is joined to the reached pixels by one
+//! bridge ([`Graph::add_bridge`]): the pair of border pixels, one on the island and
+//! one reached, nearest to each other in 3D, if nearer than a limit. A body is one
+//! connected object, so its parts come back at the place where they are attached as
+//! well as the camera shows it. Islands reached only through other islands are
+//! joined in later rounds.
+
+use crate::geodesic::GeodesicMap;
+use crate::graph::{Graph, GraphConfig, NO_BRIDGE, NO_EDGE};
+use crate::preprocess::{Foreground, Roi};
+
+/// Reusable buffers of [`Islands::bridge`], sized for one image.
+#[derive(Debug, Clone)]
+pub struct Islands {
+    /// Per pixel: 0, or the round-stamped label of the island holding it.
+    label: Vec<u32>,
+    stamp: u32,
+    stack: Vec<u32>,
+    /// Border pixels of the island being measured.
+    border: Vec<u32>,
+    /// Reached pixels with a missing edge (the reached set's border) in the search
+    /// window.
+    targets: Vec<u32>,
+    /// Per row of the search window: the first of its targets (one more at the end).
+    row_start: Vec<u32>,
+    /// Per island border pixel: its nearest reached pixel and the squared distance.
+    pairs: Vec<(u32, u32, f32)>,
+    /// Bridges added by the last call.
+    pub added: usize,
+}
+
+impl Islands {
+    /// Buffers for `width × height` images.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        Islands {
+            label: vec![0; n],
+            stamp: 0,
+            stack: Vec::with_capacity(n),
+            border: Vec::with_capacity(n),
+            targets: Vec::with_capacity(n),
+            pairs: Vec::with_capacity(n),
+            row_start: vec![0; height + 1],
+            added: 0,
+        }
+    }
+
+    /// Joins each unreached island of at least `config.island_min_area_m2` (its
+    /// surface as the camera sees it) to the pixels `map` reached, by the shortest
+    /// 3D bridges of at most `config.island_max_gap_m` between their borders (see
+    /// [`GraphConfig`]). Returns the number of bridges added; the caller runs
+    /// Dijkstra again when it is not zero.
+    ///
+    /// `inv_f` is (1 / fx, 1 / fy). Deterministic: islands in scan order, ties to the
+    /// first pair found.
+    pub fn bridge(
+        &mut self,
+        graph: &mut Graph,
+        fg: &Foreground,
+        map: &GeodesicMap,
+        inv_f: (f32, f32),
+        config: &GraphConfig,
+    ) -> usize {
+        let (min_area_m2, max_gap_m) = (config.island_min_area_m2, config.island_max_gap_m);
+        let (slack_m, attachments) = (config.island_slack_m, config.island_attachments);
+        self.added = 0;
+        let roi = graph.roi;
+        if roi.is_empty() || map.settled == 0 || !(max_gap_m > 0.0) {
+            return 0;
+        }
+        let w = fg.width;
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.label.fill(0);
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
+        let pixel_area = inv_f.0 * inv_f.1;
+        let inv_pitch = inv_f.0.max(inv_f.1);
+        for y in roi.y0..roi.y1 {
+            for x in roi.x0..roi.x1 {
+                let s = y * w + x;
+                if !fg.is_fg(s) || map.dist[s].is_finite() || self.label[s] == stamp {
+                    continue;
+                }
+                // One island: flood over the graph's edges.
+                self.stack.clear();
+                self.border.clear();
+                self.stack.push(s as u32);
+                self.label[s] = stamp;
+                let mut area = 0.0f32;
+                let mut zmin = f32::INFINITY;
+                let mut bbox = Roi {
+                    x0: x,
+                    y0: y,
+                    x1: x + 1,
+                    y1: y + 1,
+                };
+                let mut head = 0;
+                while head < self.stack.len() {
+                    let p = self.stack[head] as usize;
+                    head += 1;
+                    let z = fg.depth_m[p];
+                    area += z * z * pixel_area;
+                    zmin = zmin.min(z);
+                    let (px, py) = (p % w, p / w);
+                    bbox.x0 = bbox.x0.min(px);
+                    bbox.x1 = bbox.x1.max(px + 1);
+                    bbox.y0 = bbox.y0.min(py);
+                    bbox.y1 = bbox.y1.max(py + 1);
+                    let ws = &graph.weights[p];
+                    let mut open = false;
+                    for (k, &wk) in ws.iter().enumerate() {
+                        if wk == NO_EDGE {
+                            open = true;
+                            continue;
+                        }
+                        let q = graph.neighbour(p, k);
+                        if self.label[q] != stamp {
+                            self.label[q] = stamp;
+                            self.stack.push(q as u32);
+                        }
+                    }
+                    let mut b = graph.bridge_head[p];
+                    while b != NO_BRIDGE {
+                        let br = graph.bridges[b as usize];
+                        let q = br.to as usize;
+                        if self.label[q] != stamp && !map.dist[q].is_finite() {
+                            self.label[q] = stamp;
+                            self.stack.push(q as u32);
+                        }
+                        b = br.next;
+                    }
+                    if open {
+                        self.border.push(p as u32);
+                    }
+                }
+                if area < min_area_m2 || self.border.is_empty() {
+                    continue;
+                }
+                let reach = (max_gap_m / (zmin * inv_pitch).max(1e-6)).min(256.0) as usize + 1;
+                let window = bbox.expanded(reach, fg.width, fg.height).intersection(&roi);
+                if !self.join(
+                    graph,
+                    fg,
+                    map,
+                    window,
+                    reach,
+                    max_gap_m,
+                    slack_m,
+                    attachments,
+                ) {
+                    return self.added;
+                }
+            }
+        }
+        self.added
+    }
+
+    /// Bridges the current island (its border in `self.border`) to the reached
+    /// border pixels in `window`. Each island border pixel is paired with its
+    /// nearest reached pixel (within `max_gap_m`); nearest pairs first, a pair
+    /// starts an attachment unless it lies within [`ANCHOR_APART_M`] of one (at most
+    /// `max_attachments`, at most [`MAX_ANCHORS`]), and is bridged if within
+    /// `slack_m` of its attachment's gap — or of the first one's once no more can be
+    /// started (at most [`MAX_PER_ISLAND`] bridges). A part attached along a line
+    /// (an elbow over its shoulder) comes back along it (crossed forearms at both
+    /// elbows with two attachments); a part hanging in front of the body elsewhere
+    /// (30 cm before the chest) is not joined there.
+    /// Returns false when the graph's bridges are full.
+    #[allow(clippy::too_many_arguments)]
+    fn join(
+        &mut self,
+        graph: &mut Graph,
+        fg: &Foreground,
+        map: &GeodesicMap,
+        window: Roi,
+        reach: usize,
+        max_gap_m: f32,
+        slack_m: f32,
+        max_attachments: usize,
+    ) -> bool {
+        let max_attachments = max_attachments.clamp(1, MAX_ANCHORS);
+        let w = fg.width;
+        self.targets.clear();
+        // Targets in row order, with where each row of the window starts.
+        let rows = window.y1 - window.y0;
+        for y in window.y0..window.y1 {
+            self.row_start[y - window.y0] = self.targets.len() as u32;
+            for x in window.x0..window.x1 {
+                let q = y * w + x;
+                if fg.is_fg(q) && map.dist[q].is_finite() && graph.weights[q].contains(&NO_EDGE) {
+                    self.targets.push(q as u32);
+                }
+            }
+        }
+        self.row_start[rows] = self.targets.len() as u32;
+        if self.targets.is_empty() {
+            return true;
+        }
+        self.pairs.clear();
+        let limit2 = max_gap_m * max_gap_m;
+        for &a in &self.border {
+            let a_us = a as usize;
+            let pa = fg.points[a_us];
+            let (ax, ay) = (a_us % w, a_us / w);
+            // Only targets within `reach` pixels (the gap's extent at the island's
+            // nearest depth) can be within the gap.
+            let r0 = ay.saturating_sub(reach).max(window.y0) - window.y0;
+            let r1 = (ay + reach + 1).min(window.y1) - window.y0;
+            let (xlo, xhi) = (ax.saturating_sub(reach), ax + reach);
+            let mut best = (u32::MAX, limit2);
+            for r in r0..r1 {
+                let row = &self.targets[self.row_start[r] as usize..self.row_start[r + 1] as usize];
+                for &b in row {
+                    let bx = b as usize % w;
+                    if bx < xlo {
+                        continue;
+                    }
+                    if bx > xhi {
+                        break;
+                    }
+                    let pb = fg.points[b as usize];
+                    let d = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
+                    let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if d2 < best.1 {
+                        best = (b, d2);
+                    }
+                }
+            }
+            if best.0 != u32::MAX {
+                self.pairs.push((a, best.0, best.1));
+            }
+        }
+        if self.pairs.is_empty() {
+            return true;
+        }
+        // Nearest first; each pair joins the attachment whose island-side point is
+        // within ANCHOR_APART_M of its own (if within `slack_m` of that attachment's
+        // gap), or starts another attachment.
+        self.pairs
+            .sort_unstable_by(|x, y| x.2.total_cmp(&y.2).then(x.0.cmp(&y.0)));
+        let mut anchors: [([f32; 3], f32); MAX_ANCHORS] = [([0.0; 3], 0.0); MAX_ANCHORS];
+        let mut n_anchors = 0;
+        let mut n = 0;
+        let apart2 = ANCHOR_APART_M * ANCHOR_APART_M;
+        for &(a, b, d2) in &self.pairs {
+            let d = d2.sqrt();
+            let pa = fg.points[a as usize];
+            let near = anchors[..n_anchors].iter().find(|(p, _)| {
+                let e = [pa[0] - p[0], pa[1] - p[1], pa[2] - p[2]];
+                e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < apart2
+            });
+            let take = match near {
+                Some(&(_, g)) => d <= g + slack_m,
+                None if n_anchors < max_attachments => {
+                    anchors[n_anchors] = (pa, d);
+                    n_anchors += 1;
+                    true
+                }
+                // No attachment left to start: within the slack of the first.
+                None => d <= anchors[0].1 + slack_m,
+            };
+            if take {
+                if !graph.add_bridge(a as usize, b as usize, d) {
+                    return false;
+                }
+                self.added += 1;
+                n += 1;
+                if n == MAX_PER_ISLAND {
+                    break;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Most bridges one island gets.
+pub const MAX_PER_ISLAND: usize = 256;
+
+/// Most places an island may be attached at (two elbows of crossed forearms, say).
+pub const MAX_ANCHORS: usize = 3;
+
+/// Attachments of one island are at least this far apart on it, metres.
+pub const ANCHOR_APART_M: f32 = 0.15;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Intrinsics;
+    use crate::geodesic::{geodesic_grid, RadixHeap};
+    use crate::graph::build_graph;
+    use crate::preprocess::{MedianKernel, Preprocess, PreprocessConfig};
+
+    fn cfg(min_area: f32) -> GraphConfig {
+        GraphConfig {
+            island_min_area_m2: min_area,
+            island_max_gap_m: 0.3,
+            island_slack_m: 0.0,
+            ..Default::default()
+        }
+    }
+
+    fn scene(depth: &[u16], w: usize, h: usize) -> (Foreground, Graph, (f32, f32)) {
+        let k = Intrinsics {
+            width: w as u32,
+            height: h as u32,
+            fx: 100.0,
+            fy: 100.0,
+            cx: w as f64 / 2.0,
+            cy: h as f64 / 2.0,
+            depth_unit_m: 0.001,
+            fps: 30.0,
+        };
+        let cfg = PreprocessConfig {
+            median: MedianKernel::Off,
+            ..Default::default()
+        };
+        let pre = Preprocess::new(cfg, w, h, 0.001, k.projection(), None);
+        let mut fg = Foreground::new(w, h);
+        pre.run(depth, &mut fg);
+        let mut g = Graph::new(w, h);
+        build_graph(&GraphConfig::default(), &fg, 0.01, &mut g);
+        (fg, g, (0.01, 0.01))
+    }
+
+    /// A slab at 2 m with a patch 20 cm in front of it (a fist toward the camera)
+    /// and a patch 1.5 m in front (something else): the first is joined by one
+    /// bridge at its nearest border pair and then reached; the second is too far.
+    #[test]
+    fn joins_an_island_by_its_shortest_gap_and_not_a_far_one() {
+        let (w, h) = (60, 40);
+        let mut depth = vec![2000u16; w * h];
+        for y in 10..20 {
+            for x in 10..20 {
+                depth[y * w + x] = 1800;
+            }
+            for x in 40..50 {
+                depth[y * w + x] = 500;
+            }
+        }
+        let (fg, mut g, inv) = scene(&depth, w, h);
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        let src = 30 * w + 5;
+        geodesic_grid(&g, src, &mut heap, &mut map);
+        assert_eq!(fg.count - map.settled, 200, "both patches are islands");
+        let mut isl = Islands::new(w, h);
+        let n = isl.bridge(&mut g, &fg, &map, inv, &cfg(0.001));
+        assert!(n >= 1 && n <= MAX_PER_ISLAND);
+        assert_eq!(g.bridge_count(), n);
+        // The bridges span the 20 cm gap at the patch's border (slab pixels right
+        // beside it, seen almost straight behind).
+        for br in &g.bridges {
+            assert!(br.weight >= 0.2 && br.weight < 0.21, "{}", br.weight);
+        }
+        geodesic_grid(&g, src, &mut heap, &mut map);
+        assert_eq!(fg.count - map.settled, 100);
+        // Same input, same bridge.
+        let (fg2, mut g2, _) = scene(&depth, w, h);
+        geodesic_grid(&g2, src, &mut heap, &mut map);
+        isl.bridge(&mut g2, &fg2, &map, inv, &cfg(0.001));
+        assert_eq!(g2.bridges, g.bridges);
+    }
+
+    /// A bar 15–17 cm in front of a surface that comes nearest it at both ends
+    /// (crossed forearms before the shoulders): one attachment joins it at its
+    /// nearer end only, two at both.
+    #[test]
+    fn two_attachments_join_both_ends() {
+        let (w, h) = (60, 40);
+        let mut depth = vec![0u16; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let dx = x as f32 - 30.0;
+                let slope = if dx < 0.0 { 0.010 } else { 0.0085 };
+                depth[y * w + x] = ((1.95 - slope * dx.abs()) * 1000.0) as u16;
+            }
+        }
+        for y in 18..23 {
+            for x in 10..51 {
+                depth[y * w + x] = 1600;
+            }
+        }
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        let mut isl = Islands::new(w, h);
+        let mut sides = Vec::new();
+        for att in [1, 2] {
+            let (fg, mut g, inv) = scene(&depth, w, h);
+            let src = 5 * w + 30;
+            geodesic_grid(&g, src, &mut heap, &mut map);
+            assert_eq!(fg.count - map.settled, 41 * 5, "the bar is an island");
+            let c = GraphConfig {
+                island_slack_m: 0.005,
+                island_attachments: att,
+                ..cfg(0.001)
+            };
+            assert!(isl.bridge(&mut g, &fg, &map, inv, &c) > 0);
+            // Island-side pixels of the bridges, left or right of the middle.
+            let on_bar = |i: u32| (18..23).contains(&(i as usize / w));
+            let xs: Vec<usize> = g
+                .bridges
+                .iter()
+                .map(|b| b.to)
+                .filter(|&t| on_bar(t))
+                .map(|t| t as usize % w)
+                .collect();
+            sides.push((xs.iter().any(|&x| x < 30), xs.iter().any(|&x| x > 30)));
+            geodesic_grid(&g, src, &mut heap, &mut map);
+            assert_eq!(map.settled, fg.count);
+        }
+        assert_eq!(sides, vec![(true, false), (true, true)]);
+    }
+
+    /// Settings out of range are refused by name when the tracker is made.
+    #[test]
+    fn bad_island_settings_are_refused() {
+        let k = Intrinsics {
+            width: 32,
+            height: 24,
+            fx: 30.0,
+            fy: 30.0,
+            cx: 16.0,
+            cy: 12.0,
+            depth_unit_m: 0.001,
+            fps: 30.0,
+        };
+        type Set = fn(&mut GraphConfig);
+        let cases: [(&str, Set); 5] = [
+            ("graph.island_max_gap_m", |g| g.island_max_gap_m = f32::NAN),
+            ("graph.island_max_gap_m", |g| g.island_max_gap_m = -0.1),
+            ("graph.island_min_area_m2", |g| {
+                g.island_min_area_m2 = f32::INFINITY
+            }),
+            ("graph.island_slack_m", |g| g.island_slack_m = -1.0),
+            ("graph.island_attachments", |g| g.island_attachments = 0),
+        ];
+        for (name, set) in cases {
+            let mut c = crate::TrackerConfig::default();
+            set(&mut c.graph);
+            match crate::Tracker::new(c, k, None) {
+                Err(crate::Error::Config { field, .. }) => assert_eq!(field, name),
+                other => panic!("{name}: {:?}", other.err()),
+            }
+        }
+        let mut c = crate::TrackerConfig::default();
+        c.graph.island_max_gap_m = 0.0;
+        assert!(crate::Tracker::new(c, k, None).is_ok(), "0 turns it off");
+    }
+
+    /// Islands smaller than the area limit are left alone, and nothing is added when
+    /// everything is reached.
+    #[test]
+    fn small_islands_and_connected_graphs_get_no_bridge() {
+        let (w, h) = (30, 30);
+        let mut depth = vec![2000u16; w * h];
+        depth[15 * w + 15] = 1800;
+        let (fg, mut g, inv) = scene(&depth, w, h);
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        let src = 5 * w + 5;
+        geodesic_grid(&g, src, &mut heap, &mut map);
+        let mut isl = Islands::new(w, h);
+        assert_eq!(fg.count - map.settled, 1);
+        assert_eq!(isl.bridge(&mut g, &fg, &map, inv, &cfg(0.001)), 0);
+        let depth = vec![2000u16; w * h];
+        let (fg, mut g, inv) = scene(&depth, w, h);
+        geodesic_grid(&g, src, &mut heap, &mut map);
+        assert_eq!(isl.bridge(&mut g, &fg, &map, inv, &cfg(0.0)), 0);
+    }
+}

@@ -93,6 +93,9 @@ pub struct Graph {
     /// singly linked lists per pixel; capacity fixed at construction.
     pub bridges: Vec<Bridge>,
     bridged: Vec<u32>,
+    /// Row scratch of [`build_graph`]: the x, y, z of three image rows (above, this,
+    /// below) and one row of each direction's weights.
+    rows: Box<RowScratch>,
     /// The lightest and the heaviest edge (bridges included), metres; `INFINITY` and
     /// 0 without edges. Cuts only remove edges, so these stay bounds.
     pub weight_range: (f32, f32),
@@ -130,6 +133,7 @@ impl Graph {
             bridge_head: vec![NO_BRIDGE; width * height],
             bridges: Vec::with_capacity(Self::MAX_BRIDGES),
             bridged: Vec::with_capacity(Self::MAX_BRIDGES),
+            rows: Box::new(RowScratch::new(width)),
             weight_range: (f32::INFINITY, 0.0),
         }
     }
@@ -201,11 +205,151 @@ fn dist3(a: [f32; 3], b: [f32; 3]) -> f32 {
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
 }
 
+/// Per-row buffers of [`build_graph`], structure of arrays so that the distance loops
+/// run over contiguous lanes.
+#[derive(Debug, Clone)]
+struct RowScratch {
+    /// x, y, z of rows y − 1, y, y + 1 (each `width + 2` long, shifted by one so
+    /// that x − 1 and x + 1 stay inside).
+    xyz: [[Vec<f32>; 3]; 3],
+    /// Per direction, this row's weights (`NO_EDGE` where none).
+    w: [Vec<f32>; 8],
+}
+
+impl RowScratch {
+    fn new(width: usize) -> Self {
+        let row = || vec![0.0f32; width + 2];
+        RowScratch {
+            xyz: std::array::from_fn(|_| [row(), row(), row()]),
+            w: std::array::from_fn(|_| vec![NO_EDGE; width + 2]),
+        }
+    }
+}
+
 /// Builds the graph of Eq. 1 over the foreground in one pass over its region.
 ///
 /// Every foreground pixel gets all eight weights (missing edges as [`NO_EDGE`]);
-/// pixels outside the foreground are never read by later stages.
+/// pixels outside the foreground are never read by later stages. Row by row: the
+/// three rows' points copied into coordinate rows, each direction's distances and
+/// δ tests over the row as one vectorisable loop, then the weights gathered per pixel
+/// (the same floating-point operations as [`build_graph_reference`], so the same
+/// bits).
+///
+/// On x86-64 processors with AVX2 the same code runs compiled for it (twice the
+/// lanes; the same IEEE operations, so the same bits).
 pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { build_graph_avx2(config, fg, inv_f, graph) };
+        return;
+    }
+    build_graph_impl(config, fg, inv_f, graph);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn build_graph_avx2(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
+    build_graph_impl(config, fg, inv_f, graph);
+}
+
+#[inline(always)]
+fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
+    let w = fg.width;
+    graph.clear_bridges();
+    graph.roi = fg.roi;
+    graph.edges = 0;
+    graph.weight_range = (f32::INFINITY, 0.0);
+    let roi = fg.roi;
+    if roi.is_empty() {
+        return;
+    }
+    // Columns x0 − 1 ..= x1 of rows y0 − 1 ..= y1 are read: the preprocessing keeps
+    // the region inside the image's one-pixel border; a region touching the edge
+    // (a foreground made by hand) takes the plain path.
+    if roi.x0 == 0 || roi.y0 == 0 || roi.x1 >= w || roi.y1 >= fg.height {
+        build_graph_reference(config, fg, inv_f, graph);
+        return;
+    }
+    let (x0, x1) = (roi.x0, roi.x1);
+    let span = x1 - x0 + 2;
+    let rows = &mut *graph.rows;
+    let weights = &mut graph.weights;
+    let load = |dst: &mut [Vec<f32>; 3], y: usize| {
+        let pts = &fg.points[y * w + x0 - 1..y * w + x1 + 1];
+        let zs = &fg.depth_m[y * w + x0 - 1..y * w + x1 + 1];
+        let [dx, dy, dz] = dst;
+        for (j, (p, &z)) in pts.iter().zip(zs).enumerate() {
+            // Non-foreground pixels get z = 0 (their points are stale).
+            dx[j] = p[0];
+            dy[j] = p[1];
+            dz[j] = z;
+        }
+    };
+    load(&mut rows.xyz[0], roi.y0 - 1);
+    load(&mut rows.xyz[1], roi.y0);
+    let mut edges = 0usize;
+    let (mut lo, mut hi) = (f32::INFINITY.to_bits(), 0u32);
+    for y in roi.y0..roi.y1 {
+        load(&mut rows.xyz[2], y + 1);
+        let RowScratch { xyz, w: ws } = &mut *rows;
+        // Only this row's run from its first to its last foreground pixel (the
+        // region's box is several times the person's area: arms out, legs apart).
+        let zc = &xyz[1][2][1..span - 1];
+        let Some(a) = zc.iter().position(|&z| z > 0.0) else {
+            rows.xyz.rotate_left(1);
+            continue;
+        };
+        let b = zc.iter().rposition(|&z| z > 0.0).map_or(a, |b| b) + 1;
+        let n = b - a;
+        for (k, &(ddx, ddy)) in NEIGHBOURS.iter().enumerate() {
+            let r = &xyz[(1 + ddy) as usize];
+            let c = &xyz[1];
+            let off = (1 + ddx) as usize + a;
+            let out = &mut ws[k][a..b];
+            let (ax, ay, az) = (
+                &c[0][1 + a..1 + b],
+                &c[1][1 + a..1 + b],
+                &c[2][1 + a..1 + b],
+            );
+            let (bx, by, bz) = (
+                &r[0][off..off + n],
+                &r[1][off..off + n],
+                &r[2][off..off + n],
+            );
+            for j in 0..n {
+                let (zi, zj) = (az[j], bz[j]);
+                let d = [ax[j] - bx[j], ay[j] - by[j], zi - zj];
+                let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                // `&`, not `&&`: no branches, so the loop vectorises.
+                let ok = (zi > 0.0) & (zj > 0.0) & (dist < config.delta_at(zi, zj, inv_f));
+                out[j] = if ok { dist } else { NO_EDGE };
+            }
+        }
+        let zrow = &xyz[1][2];
+        for j in a..b {
+            if !(zrow[j + 1] > 0.0) {
+                continue;
+            }
+            let wts: [f32; 8] = std::array::from_fn(|k| ws[k][j]);
+            for &d in &wts {
+                if d != NO_EDGE {
+                    edges += 1;
+                    lo = lo.min(d.to_bits());
+                    hi = hi.max(d.to_bits());
+                }
+            }
+            weights[y * w + x0 + j] = wts;
+        }
+        rows.xyz.rotate_left(1);
+    }
+    graph.edges = edges;
+    graph.weight_range = (f32::from_bits(lo), f32::from_bits(hi));
+}
+
+/// [`build_graph`] written plainly, pixel by pixel and neighbour by neighbour: the
+/// reference the fast one is tested against.
+pub fn build_graph_reference(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
     let w = fg.width;
     graph.clear_bridges();
     graph.roi = fg.roi;
@@ -216,9 +360,7 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
         return;
     }
     let mut edges = 0usize;
-    // (As bit patterns: for non-negative floats their integer order is the order of
-    // the values, and an integer min / max is one instruction.)
-    let (mut lo, mut hi) = (f32::INFINITY.to_bits(), 0u32);
+    let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
     for y in roi.y0..roi.y1 {
         for x in roi.x0..roi.x1 {
             let i = y * w + x;
@@ -236,8 +378,8 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
                     if d < config.delta_at(zi, zj, inv_f) {
                         ws[k] = d;
                         edges += 1;
-                        lo = lo.min(d.to_bits());
-                        hi = hi.max(d.to_bits());
+                        lo = lo.min(d);
+                        hi = hi.max(d);
                     }
                 }
             }
@@ -245,7 +387,7 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
         }
     }
     graph.edges = edges;
-    graph.weight_range = (f32::from_bits(lo), f32::from_bits(hi));
+    graph.weight_range = (lo, hi);
 }
 
 #[cfg(test)]
@@ -298,6 +440,15 @@ mod tests {
                 }
             }
             prop_assert_eq!(count, g.edges);
+            let mut r = Graph::new(w, h);
+            build_graph_reference(&cfg, &fg, inv_f, &mut r);
+            prop_assert_eq!(r.edges, g.edges);
+            prop_assert_eq!(r.weight_range, g.weight_range);
+            for i in 0..w * h {
+                if fg.is_fg(i) {
+                    prop_assert_eq!(r.weights[i], g.weights[i]);
+                }
+            }
         }
     }
 }

@@ -411,6 +411,20 @@ fn vertical_or(bits: &[u64], words: usize, y: usize, r: usize, h: usize, out: &m
     }
 }
 
+/// Sets every bit within `r` places of a set bit (a horizontal dilation of a row of
+/// bits, across word boundaries).
+fn widen_bits(bits: &mut [u64], r: usize) {
+    for _ in 0..r {
+        let mut carry_in = 0u64;
+        for k in 0..bits.len() {
+            let v = bits[k];
+            let next = bits.get(k + 1).copied().unwrap_or(0);
+            bits[k] = v | (v << 1) | carry_in | (v >> 1) | (next << 63);
+            carry_in = v >> 63;
+        }
+    }
+}
+
 /// Whether any bit in `[a, b)` is set.
 #[inline]
 fn any_bit(bits: &[u64], a: usize, b: usize) -> bool {
@@ -682,19 +696,26 @@ impl Preprocess {
             y1: 0,
         };
         let words = w.div_ceil(64);
+        let lowest = self.lowest_raw;
         for y in 1..h - 1 {
             let row = &depth[y * w..y * w + w];
             let lim = &self.fg_max_raw[y * w..y * w + w];
             let bits = &mut out.raw_bits[y * words..(y + 1) * words];
-            bits.fill(0);
             let mut first = usize::MAX;
             let mut last = 0;
-            for x in 1..w - 1 {
-                let d = row[x];
-                if d >= self.lowest_raw && d <= lim[x] {
-                    first = first.min(x);
-                    last = x;
-                    bits[x / 64] |= 1 << (x % 64);
+            // A word of 64 pixels at a time, without branches.
+            for (k, word) in bits.iter_mut().enumerate() {
+                let (a, b) = ((k * 64).max(1), (k * 64 + 64).min(w - 1));
+                let mut m = 0u64;
+                if a < b {
+                    for (j, (&d, &l)) in row[a..b].iter().zip(&lim[a..b]).enumerate() {
+                        m |= (((d >= lowest) & (d <= l)) as u64) << (a - k * 64 + j);
+                    }
+                }
+                *word = m;
+                if m != 0 {
+                    first = first.min(k * 64 + m.trailing_zeros() as usize);
+                    last = k * 64 + 63 - m.leading_zeros() as usize;
                 }
             }
             if first != usize::MAX {
@@ -736,22 +757,34 @@ impl Preprocess {
         };
         let mut stats = Stats::new();
         for y in inner.y0..inner.y1 {
-            // Only near raw foreground (within the median's window) was filtered.
+            // Only near raw foreground (within the median's window) was filtered:
+            // the raw bits of rows y − r ..= y + r, widened by r columns, then their
+            // set bits inside the region, in order.
             vertical_or(&out.raw_bits, words, y, r, h, &mut out.near_bits);
-            for x in inner.x0..inner.x1 {
-                if !any_bit(&out.near_bits, x.saturating_sub(r), x + r + 1) {
-                    continue;
+            widen_bits(&mut out.near_bits[..words], r);
+            for k in inner.x0 / 64..inner.x1.div_ceil(64) {
+                let mut m = out.near_bits[k];
+                let base = k * 64;
+                if base < inner.x0 {
+                    m &= u64::MAX << (inner.x0 - base);
                 }
-                let i = y * w + x;
-                let d = out.filtered[i];
-                if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, i, d) {
-                    continue;
+                if inner.x1 < base + 64 {
+                    m &= (1u64 << (inner.x1 - base)) - 1;
                 }
-                let z = d as f32 * self.unit_m;
-                out.depth_m[i] = z;
-                let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
-                out.points[i] = p;
-                stats.add(x, y, p);
+                while m != 0 {
+                    let x = base + m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let i = y * w + x;
+                    let d = out.filtered[i];
+                    if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, i, d) {
+                        continue;
+                    }
+                    let z = d as f32 * self.unit_m;
+                    out.depth_m[i] = z;
+                    let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
+                    out.points[i] = p;
+                    stats.add(x, y, p);
+                }
             }
         }
         out.dirty = inner;

@@ -252,12 +252,18 @@ impl BucketQueue {
     #[inline]
     pub fn push_or_decrease(&mut self, node: u32, d: f32) {
         let n = node as usize;
-        if self.slot[n] != NONE {
+        let s = self.bucket(d) & (self.ring - 1);
+        let old = self.slot[n];
+        if old == s as u32 {
+            // Still in the same bucket (most decreases on a pixel grid are smaller
+            // than a bucket): its place in the list does not matter.
+            return;
+        }
+        if old != NONE {
             self.unlink(n);
         } else {
             self.len += 1;
         }
-        let s = self.bucket(d) & (self.ring - 1);
         let h = self.heads[s];
         self.next[n] = h;
         self.prev[n] = NONE;

@@ -2,7 +2,7 @@
 //! profile's average person waving at distances from 4.6 m to 1.45 m (about 10,000 to
 //! 75,000 foreground pixels; below 2 m the image's edges crop the body), per-stage
 //! medians over `frames × passes` tracked frames:
-//! `cargo run --release -p geoskel-benches --example sweep [frames] [passes]`.
+//! `cargo run --release -p geoskel-benches --example sweep [frames] [passes] [4.6,2.0,...]`.
 
 use geoskel_benches::prepare_scene;
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
@@ -14,7 +14,13 @@ fn main() {
     let passes: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(3);
     println!("| distance | foreground px | tracked | preprocess | graph | geodesic | landmarks | flow | ik | total |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
-    for z in [4.6f32, 4.2, 3.6, 2.8, 2.3, 2.0, 1.8, 1.6, 1.45] {
+    // Optional third argument: the distances, comma-separated (default all nine).
+    let all = [4.6f32, 4.2, 3.6, 2.8, 2.3, 2.0, 1.8, 1.6, 1.45];
+    let zs: Vec<f32> = a
+        .get(2)
+        .map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect())
+        .unwrap_or_else(|| all.to_vec());
+    for z in zs {
         let mut scene = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
         scene.distance_m = z;
         let mut p = prepare_scene(scene, n);

@@ -167,6 +167,16 @@ impl Graph {
         true
     }
 
+    /// Empties it for a new frame over `fg`'s region (no edges, no bridges) and
+    /// returns that region.
+    fn start(&mut self, fg: &Foreground) -> Roi {
+        self.clear_bridges();
+        self.roi = fg.roi;
+        self.edges = 0;
+        self.weight_range = (f32::INFINITY, 0.0);
+        fg.roi
+    }
+
     /// Number of undirected bridges.
     pub fn bridge_count(&self) -> usize {
         self.bridges.len() / 2
@@ -256,11 +266,7 @@ unsafe fn build_graph_avx2(config: &GraphConfig, fg: &Foreground, inv_f: f32, gr
 #[inline(always)]
 fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
     let w = fg.width;
-    graph.clear_bridges();
-    graph.roi = fg.roi;
-    graph.edges = 0;
-    graph.weight_range = (f32::INFINITY, 0.0);
-    let roi = fg.roi;
+    let roi = graph.start(fg);
     if roi.is_empty() {
         return;
     }
@@ -351,11 +357,7 @@ fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &m
 /// reference the fast one is tested against.
 pub fn build_graph_reference(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
     let w = fg.width;
-    graph.clear_bridges();
-    graph.roi = fg.roi;
-    graph.edges = 0;
-    graph.weight_range = (f32::INFINITY, 0.0);
-    let roi = fg.roi;
+    let roi = graph.start(fg);
     if roi.is_empty() {
         return;
     }

@@ -1576,32 +1576,27 @@ impl Tracker {
 }
 
 fn validate_config(c: &TrackerConfig) -> Result<()> {
-    let pos = |field, v: f32| {
-        if v.is_finite() && v > 0.0 {
+    let check = |field, v: f32, zero_ok: bool| {
+        if v.is_finite() && (v > 0.0 || zero_ok && v == 0.0) {
             Ok(())
         } else {
             Err(Error::Config {
                 field,
-                expected: "a finite value > 0",
+                expected: if zero_ok {
+                    "a finite value >= 0"
+                } else {
+                    "a finite value > 0"
+                },
                 got: v as f64,
             })
         }
     };
+    let pos = |field, v| check(field, v, false);
+    let non_neg = |field, v| check(field, v, true);
     pos("graph.delta_m", c.graph.delta_m)?;
     pos("preprocess.max_depth_m", c.preprocess.max_depth_m)?;
     pos("calibration.tau_step_m", c.calibration.tau_step_m)?;
     pos("calibration.tau_max_m", c.calibration.tau_max_m)?;
-    let non_neg = |field, v: f32| {
-        if v.is_finite() && v >= 0.0 {
-            Ok(())
-        } else {
-            Err(Error::Config {
-                field,
-                expected: "a finite value >= 0",
-                got: v as f64,
-            })
-        }
-    };
     non_neg("graph.island_max_gap_m", c.graph.island_max_gap_m)?;
     non_neg("graph.island_min_area_m2", c.graph.island_min_area_m2)?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;

@@ -359,7 +359,7 @@ mod tests {
         assert_eq!(fg.count - map.settled, 200, "both patches are islands");
         let mut isl = Islands::new(w, h);
         let n = isl.bridge(&mut g, &fg, &map, inv, &cfg(0.001));
-        assert!(n >= 1 && n <= MAX_PER_ISLAND);
+        assert!((1..=MAX_PER_ISLAND).contains(&n));
         assert_eq!(g.bridge_count(), n);
         // The bridges span the 20 cm gap at the patch's border (slab pixels right
         // beside it, seen almost straight behind).

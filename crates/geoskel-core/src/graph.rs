@@ -34,6 +34,11 @@ pub struct GraphConfig {
     /// (`delta_px × (z₁ + z₂) / 2 / f`), so that surfaces seen at grazing angles by
     /// low-resolution cameras stay connected. 0 gives Eq. 1's fixed δ. Default 5.
     pub delta_px: f32,
+    /// δ is at least this × z² (z the pair's mean depth, metres): a structured-light
+    /// camera's depth comes in steps growing with z² (1/8 pixel of disparity: about
+    /// 0.003 z² for a Kinect), and a surface seen beyond 3.5 m would otherwise fall
+    /// apart into terraces one step apart. 0 turns it off. Default 0.0045.
+    pub delta_per_m2: f32,
     /// Parts of the person the graph leaves unconnected (a limb seen end-on, the
     /// head behind raised forearms) are joined to the rest by their shortest 3D gap
     /// up to this length, metres ([`crate::islands`]); 0 turns it off. Default 0.25.
@@ -55,6 +60,7 @@ impl Default for GraphConfig {
         GraphConfig {
             delta_m: 0.05,
             delta_px: 5.0,
+            delta_per_m2: 0.0045,
             island_max_gap_m: 0.25,
             island_min_area_m2: 0.003,
             island_slack_m: 0.03,
@@ -68,7 +74,10 @@ impl GraphConfig {
     /// length.
     #[inline]
     pub fn delta_at(&self, za: f32, zb: f32, inv_f: f32) -> f32 {
-        self.delta_m.max(self.delta_px * 0.5 * (za + zb) * inv_f)
+        let z = 0.5 * (za + zb);
+        self.delta_m
+            .max(self.delta_px * z * inv_f)
+            .max(self.delta_per_m2 * z * z)
     }
 }
 

@@ -359,7 +359,7 @@ fn dijkstra_grid<Q: PixelQueue>(
     for y in roi.y0..roi.y1 {
         map.dist[y * w + roi.x0..y * w + roi.x1].fill(f32::INFINITY);
     }
-    map.settled = 0;
+    map.clear();
     map.dist[source] = 0.0;
     map.parent[source] = source as u32;
     queue.push_or_decrease(source as u32, 0.0);
@@ -371,6 +371,9 @@ fn dijkstra_grid<Q: PixelQueue>(
         map.settled += 1;
         let du = map.dist[ui];
         far = far.max(du);
+        if map.settled % BLOCK == 0 {
+            map.block_max[map.settled / BLOCK - 1] = far;
+        }
         let ws = &graph.weights[ui];
         for k in 0..8 {
             let wk = ws[k];
@@ -399,6 +402,7 @@ fn dijkstra_grid<Q: PixelQueue>(
         }
     }
     map.far = far;
+    map.blocks = map.settled / BLOCK;
 }
 
 /// Distances and the shortest-path tree of one Dijkstra run on the pixel grid.
@@ -415,7 +419,14 @@ pub struct GeodesicMap {
     pub settled: usize,
     /// The farthest reached distance.
     pub far: f32,
+    /// `block_max[b]`: the largest distance among `order[..(b + 1) × BLOCK]` (the
+    /// settling order is sorted only up to a bucket), for the first `blocks` blocks.
+    block_max: Vec<f32>,
+    blocks: usize,
 }
+
+/// Settled pixels per entry of [`GeodesicMap`]'s running maxima.
+const BLOCK: usize = 256;
 
 impl GeodesicMap {
     /// Buffers for `n` pixels.
@@ -426,7 +437,25 @@ impl GeodesicMap {
             order: vec![0; n],
             settled: 0,
             far: 0.0,
+            block_max: vec![0.0; n / BLOCK + 1],
+            blocks: 0,
         }
+    }
+
+    /// Empties it (no pixel reached).
+    pub fn clear(&mut self) {
+        self.settled = 0;
+        self.blocks = 0;
+    }
+
+    /// A tail of [`Self::reached`], in the same order, that holds every reached
+    /// pixel farther than `tau` (and some nearer ones): the part worth scanning for
+    /// them.
+    pub fn reached_beyond(&self, tau: f32) -> &[u32] {
+        let blocks = self.blocks.min(self.settled / BLOCK);
+        // The maxima grow block by block: the first block that exceeds τ.
+        let b = self.block_max[..blocks].partition_point(|&m| !(m > tau));
+        &self.order[(b * BLOCK).min(self.settled)..self.settled]
     }
 
     /// The reached pixels, nearest first.
@@ -682,6 +711,23 @@ mod tests {
                     let p = got.parent[u as usize] as usize;
                     if p != u as usize {
                         prop_assert!(got.dist[p] < got.dist[u as usize]);
+                    }
+                }
+                // The tail worth scanning for pixels beyond τ holds all of them.
+                let r = got.reached();
+                for q in [0.0, 0.25, 0.5, 0.9, 1.0] {
+                    let tau = got.max_dist() * q;
+                    let tail = got.reached_beyond(tau);
+                    prop_assert!(r.ends_with(tail));
+                    let skipped = &r[..r.len() - tail.len()];
+                    prop_assert!(skipped.iter().all(|&u| got.dist[u as usize] <= tau));
+                }
+                for (map, name) in [(&got, "bucket"), (&want, "radix")] {
+                    let tail = map.reached_beyond(0.5 * map.max_dist());
+                    let beyond = map.reached().iter().filter(|&&u| map.dist[u as usize] > 0.5 * map.max_dist()).count();
+                    prop_assert!(tail.len() >= beyond, "{}", name);
+                    if map.reached().len() > 4 * BLOCK {
+                        prop_assert!(tail.len() < map.reached().len(), "{} skips nothing", name);
                     }
                 }
             }

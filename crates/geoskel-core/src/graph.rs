@@ -228,19 +228,32 @@ fn dist3(a: [f32; 3], b: [f32; 3]) -> f32 {
 /// run over contiguous lanes.
 #[derive(Debug, Clone)]
 struct RowScratch {
-    /// x, y, z of rows y − 1, y, y + 1 (each `width + 2` long, shifted by one so
-    /// that x − 1 and x + 1 stay inside).
-    xyz: [[Vec<f32>; 3]; 3],
-    /// Per direction, this row's weights (`NO_EDGE` where none).
-    w: [Vec<f32>; 8],
+    /// x, y, z of rows y and y + 1 (each `width + 2` long, shifted by one so that
+    /// x − 1 and x + 1 stay inside).
+    xyz: [[Vec<f32>; 3]; 2],
+    /// This row's weights toward the four neighbours right and below
+    /// (`FORWARD`), at index `j + 1` for pixel `x0 + j`; `NO_EDGE` where none.
+    fw: [Vec<f32>; 4],
+    /// The previous row's weights toward its three neighbours below (directions
+    /// 5, 6, 7): the current row's edges upward. `NO_EDGE` outside `prev_run`.
+    up: [Vec<f32>; 3],
+    /// The previous row's run of foreground, `[a, b)` in `j`.
+    prev_run: (usize, usize),
 }
+
+/// The directions computed per row (right, down-left, down, down-right); the other
+/// four are the same edges seen from the other end.
+const FORWARD: [usize; 4] = [4, 5, 6, 7];
 
 impl RowScratch {
     fn new(width: usize) -> Self {
         let row = || vec![0.0f32; width + 2];
+        let none = || vec![NO_EDGE; width + 2];
         RowScratch {
             xyz: std::array::from_fn(|_| [row(), row(), row()]),
-            w: std::array::from_fn(|_| vec![NO_EDGE; width + 2]),
+            fw: std::array::from_fn(|_| none()),
+            up: std::array::from_fn(|_| none()),
+            prev_run: (0, 0),
         }
     }
 }
@@ -249,10 +262,11 @@ impl RowScratch {
 ///
 /// Every foreground pixel gets all eight weights (missing edges as [`NO_EDGE`]);
 /// pixels outside the foreground are never read by later stages. Row by row: the
-/// three rows' points copied into coordinate rows, each direction's distances and
-/// δ tests over the row as one vectorisable loop, then the weights gathered per pixel
-/// (the same floating-point operations as [`build_graph_reference`], so the same
-/// bits).
+/// two rows' points copied into coordinate rows, the distances and δ tests toward the
+/// four neighbours right and below as one vectorisable loop each (the other four
+/// are the same edges, from the row before or the pixel to the left), then the
+/// weights gathered per pixel (the same floating-point operations as
+/// [`build_graph_reference`], whose differences only change sign, so the same bits).
 ///
 /// On x86-64 processors with AVX2 the same code runs compiled for it (twice the
 /// lanes; the same IEEE operations, so the same bits).
@@ -279,9 +293,9 @@ fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &m
     if roi.is_empty() {
         return;
     }
-    // Columns x0 − 1 ..= x1 of rows y0 − 1 ..= y1 are read: the preprocessing keeps
-    // the region inside the image's one-pixel border; a region touching the edge
-    // (a foreground made by hand) takes the plain path.
+    // Columns x0 − 1 ..= x1 of rows y0 ..= y1 are read: the preprocessing keeps the
+    // region inside the image's one-pixel border; a region touching the edge (a
+    // foreground made by hand) takes the plain path.
     if roi.x0 == 0 || roi.y0 == 0 || roi.x1 >= w || roi.y1 >= fg.height {
         build_graph_reference(config, fg, inv_f, graph);
         return;
@@ -301,64 +315,104 @@ fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &m
             dz[j] = z;
         }
     };
-    load(&mut rows.xyz[0], roi.y0 - 1);
-    load(&mut rows.xyz[1], roi.y0);
-    let mut edges = 0usize;
+    // The row above the region holds no foreground: no edges upward.
+    {
+        let (pa, pb) = rows.prev_run;
+        for u in rows.up.iter_mut() {
+            u[pa..pb + 2].fill(NO_EDGE);
+        }
+        rows.prev_run = (0, 0);
+    }
+    load(&mut rows.xyz[0], roi.y0);
+    let mut fwd_edges = 0usize;
     let (mut lo, mut hi) = (f32::INFINITY.to_bits(), 0u32);
     for y in roi.y0..roi.y1 {
-        load(&mut rows.xyz[2], y + 1);
-        let RowScratch { xyz, w: ws } = &mut *rows;
+        load(&mut rows.xyz[1], y + 1);
+        let RowScratch {
+            xyz,
+            fw,
+            up,
+            prev_run,
+        } = &mut *rows;
         // Only this row's run from its first to its last foreground pixel (the
         // region's box is several times the person's area: arms out, legs apart).
-        let zc = &xyz[1][2][1..span - 1];
-        let Some(a) = zc.iter().position(|&z| z > 0.0) else {
-            rows.xyz.rotate_left(1);
-            continue;
-        };
-        let b = zc.iter().rposition(|&z| z > 0.0).map_or(a, |b| b) + 1;
-        let n = b - a;
-        for (k, &(ddx, ddy)) in NEIGHBOURS.iter().enumerate() {
-            let r = &xyz[(1 + ddy) as usize];
-            let c = &xyz[1];
-            let off = (1 + ddx) as usize + a;
-            let out = &mut ws[k][a..b];
-            let (ax, ay, az) = (
-                &c[0][1 + a..1 + b],
-                &c[1][1 + a..1 + b],
-                &c[2][1 + a..1 + b],
-            );
-            let (bx, by, bz) = (
-                &r[0][off..off + n],
-                &r[1][off..off + n],
-                &r[2][off..off + n],
-            );
-            for j in 0..n {
-                let (zi, zj) = (az[j], bz[j]);
-                let d = [ax[j] - bx[j], ay[j] - by[j], zi - zj];
-                let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                // `&`, not `&&`: no branches, so the loop vectorises.
-                let ok = (zi > 0.0) & (zj > 0.0) & (dist < config.delta_at(zi, zj, inv_f));
-                out[j] = if ok { dist } else { NO_EDGE };
-            }
-        }
-        let zrow = &xyz[1][2];
-        for j in a..b {
-            if !(zrow[j + 1] > 0.0) {
-                continue;
-            }
-            let wts: [f32; 8] = std::array::from_fn(|k| ws[k][j]);
-            for &d in &wts {
-                if d != NO_EDGE {
-                    edges += 1;
-                    lo = lo.min(d.to_bits());
-                    hi = hi.max(d.to_bits());
+        let zc = &xyz[0][2][1..span - 1];
+        let run = zc
+            .iter()
+            .position(|&z| z > 0.0)
+            .map(|a| (a, zc.iter().rposition(|&z| z > 0.0).map_or(a, |b| b) + 1));
+        if let Some((a, b)) = run {
+            let n = b - a;
+            for (f, &k) in FORWARD.iter().enumerate() {
+                let (ddx, ddy) = NEIGHBOURS[k];
+                let r = &xyz[ddy as usize];
+                let c = &xyz[0];
+                let off = (1 + ddx) as usize + a;
+                let out = &mut fw[f][1 + a..1 + b];
+                let (ax, ay, az) = (
+                    &c[0][1 + a..1 + b],
+                    &c[1][1 + a..1 + b],
+                    &c[2][1 + a..1 + b],
+                );
+                let (bx, by, bz) = (
+                    &r[0][off..off + n],
+                    &r[1][off..off + n],
+                    &r[2][off..off + n],
+                );
+                for j in 0..n {
+                    let (zi, zj) = (az[j], bz[j]);
+                    let d = [ax[j] - bx[j], ay[j] - by[j], zi - zj];
+                    let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    // `&`, not `&&`: no branches, so the loop vectorises.
+                    let ok = (zi > 0.0) & (zj > 0.0) & (dist < config.delta_at(zi, zj, inv_f));
+                    out[j] = if ok { dist } else { NO_EDGE };
+                }
+                // Count and range (positive floats order as their bits; NO_EDGE is
+                // the largest).
+                for &d in out.iter() {
+                    let bits = d.to_bits();
+                    let has = d != NO_EDGE;
+                    fwd_edges += has as usize;
+                    lo = lo.min(bits);
+                    hi = hi.max(if has { bits } else { 0 });
                 }
             }
-            weights[y * w + x0 + j] = wts;
+            let zrow = &xyz[0][2];
+            let (fr, fdl, fd, fdr) = (&fw[0], &fw[1], &fw[2], &fw[3]);
+            let (uul, uu, uur) = (&up[2], &up[1], &up[0]);
+            for j in a..b {
+                if !(zrow[j + 1] > 0.0) {
+                    continue;
+                }
+                let left = if j > a { fr[j] } else { NO_EDGE };
+                // Up-left is the down-right edge of the pixel above-left, etc.
+                let wts = [
+                    uul[j],
+                    uu[j + 1],
+                    uur[j + 2],
+                    left,
+                    fr[j + 1],
+                    fdl[j + 1],
+                    fd[j + 1],
+                    fdr[j + 1],
+                ];
+                weights[y * w + x0 + j] = wts;
+            }
         }
-        rows.xyz.rotate_left(1);
+        // This row's downward edges become the next row's upward ones: clear the
+        // old run, copy the new one.
+        let (pa, pb) = *prev_run;
+        for u in up.iter_mut() {
+            u[pa + 1..pb + 1].fill(NO_EDGE);
+        }
+        let (a, b) = run.unwrap_or((0, 0));
+        for (u, f) in up.iter_mut().zip(&fw[1..]) {
+            u[a + 1..b + 1].copy_from_slice(&f[a + 1..b + 1]);
+        }
+        *prev_run = (a, b);
+        rows.xyz.swap(0, 1);
     }
-    graph.edges = edges;
+    graph.edges = 2 * fwd_edges;
     graph.weight_range = (f32::from_bits(lo), f32::from_bits(hi));
 }
 

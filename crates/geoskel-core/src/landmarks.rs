@@ -232,7 +232,7 @@ pub fn find_extremities(
     out.len = 0;
     out.tau = tau;
     let pass = scratch.next_pass();
-    for &seed in map.reached() {
+    for &seed in map.reached_beyond(tau) {
         let s = seed as usize;
         if map.dist[s] <= tau || scratch.stamp[s] == pass {
             continue;

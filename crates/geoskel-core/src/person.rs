@@ -11,8 +11,6 @@ pub const MAX_PARTS: usize = 64;
 /// A part of fewer pixels is a speck: kept inside the person's box, else dropped.
 pub const SPECK_PIXELS: usize = 30;
 
-const SPECK: u16 = u16::MAX;
-
 /// Settings of the person selection.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
@@ -57,11 +55,22 @@ struct Part {
 }
 
 /// Buffers of the selection, sized at construction.
+///
+/// The parts are found by two-pass connected-component labelling: a raster scan
+/// gives each foreground pixel a provisional label joined (union–find, the smaller
+/// label the root) with those of its already scanned neighbours (left, and the three
+/// above) where the depths allow; roots in label order are the parts in the raster
+/// order of their first pixels.
 #[derive(Debug, Clone)]
 pub struct PersonSelect {
-    label: Vec<u16>,
-    stack: Vec<u32>,
-    members: Vec<u32>,
+    /// Provisional label of each pixel of the region (0: not foreground).
+    label: Vec<u32>,
+    /// Union–find parent of each provisional label (index 0 unused).
+    parent: Vec<u32>,
+    /// Pixels of each provisional label, then of each root.
+    size: Vec<u32>,
+    /// Part index of each root (`NO_PART` for specks).
+    slot: Vec<u8>,
     parts: [Part; MAX_PARTS],
     /// Parts found in the last frame (before selection).
     pub last_parts: usize,
@@ -69,13 +78,51 @@ pub struct PersonSelect {
     pub last_dropped: usize,
 }
 
+const NO_PART: u8 = u8::MAX;
+
+#[inline]
+fn find(parent: &mut [u32], mut l: u32) -> u32 {
+    while parent[l as usize] != l {
+        let p = parent[l as usize];
+        parent[l as usize] = parent[p as usize];
+        l = p;
+    }
+    l
+}
+
+/// Joins label `l` (0: none yet) with foreground pixel `q`'s set when its depth is
+/// within `join` of `z`.
+#[inline(always)]
+fn join_label(
+    label: &[u32],
+    parent: &mut [u32],
+    depth: &[f32],
+    q: usize,
+    z: f32,
+    join: f32,
+    l: &mut u32,
+) {
+    let zq = depth[q];
+    if zq > 0.0 && (zq - z).abs() < join {
+        let r = find(parent, label[q]);
+        if *l == 0 {
+            *l = r;
+        } else if r != *l {
+            let (a, b) = if r < *l { (r, *l) } else { (*l, r) };
+            parent[b as usize] = a;
+            *l = a;
+        }
+    }
+}
+
 impl PersonSelect {
     /// Buffers for `n` pixels.
     pub fn new(n: usize) -> Self {
         PersonSelect {
             label: vec![0; n],
-            stack: Vec::with_capacity(n),
-            members: Vec::with_capacity(n),
+            parent: vec![0; n + 1],
+            size: vec![0; n + 1],
+            slot: vec![NO_PART; n + 1],
             parts: [Part::default(); MAX_PARTS],
             last_parts: 0,
             last_dropped: 0,
@@ -98,73 +145,78 @@ impl PersonSelect {
         }
         let w = fg.width;
         let roi = fg.roi;
-        for y in roi.y0..roi.y1 {
-            self.label[y * w + roi.x0..y * w + roi.x1].fill(0);
+        let join = config.join_m;
+        // Pass 1: provisional labels, joined where 8-neighbours are near in depth.
+        // (Labels are read only where the depth says foreground: the rest of the
+        // region is never written.)
+        let mut labels = 0u32;
+        {
+            let (label, parent, size) = (&mut self.label, &mut self.parent, &mut self.size);
+            let depth = &fg.depth_m;
+            for y in roi.y0..roi.y1 {
+                let row = y * w;
+                let up = y > roi.y0;
+                for x in roi.x0..roi.x1 {
+                    let i = row + x;
+                    let z = depth[i];
+                    if !(z > 0.0) {
+                        continue;
+                    }
+                    let mut l = 0u32;
+                    if x > roi.x0 {
+                        join_label(label, parent, depth, i - 1, z, join, &mut l);
+                    }
+                    if up {
+                        if x > roi.x0 {
+                            join_label(label, parent, depth, i - w - 1, z, join, &mut l);
+                        }
+                        join_label(label, parent, depth, i - w, z, join, &mut l);
+                        if x + 1 < roi.x1 {
+                            join_label(label, parent, depth, i - w + 1, z, join, &mut l);
+                        }
+                    }
+                    if l == 0 {
+                        labels += 1;
+                        l = labels;
+                        parent[l as usize] = l;
+                        size[l as usize] = 0;
+                    }
+                    size[l as usize] += 1;
+                    label[i] = l;
+                }
+            }
         }
+        // Flatten (a root is the smallest label of its set, so in label order every
+        // parent is final before its children) and gather sizes at the roots.
         let mut n_parts = 0usize;
         let mut overflow = false;
-        for y in roi.y0..roi.y1 {
-            for x in roi.x0..roi.x1 {
-                let s = y * w + x;
-                if fg.depth_m[s] <= 0.0 || self.label[s] != 0 {
-                    continue;
-                }
+        for l in 1..=labels as usize {
+            let p = self.parent[l] as usize;
+            if p != l {
+                let r = self.parent[p];
+                self.parent[l] = r;
+                self.size[r as usize] += self.size[l];
+            }
+        }
+        for l in 1..=labels as usize {
+            self.slot[l] = NO_PART;
+            if self.parent[l] as usize == l && self.size[l] as usize >= SPECK_PIXELS {
                 if n_parts == MAX_PARTS {
                     overflow = true;
                     break;
                 }
-                n_parts += 1;
-                let id = n_parts as u16;
-                let mut part = Part {
+                self.slot[l] = n_parts as u8;
+                self.parts[n_parts] = Part {
+                    count: self.size[l] as usize,
                     roi: Roi {
-                        x0: x,
-                        y0: y,
-                        x1: x + 1,
-                        y1: y + 1,
+                        x0: usize::MAX,
+                        y0: usize::MAX,
+                        x1: 0,
+                        y1: 0,
                     },
                     ..Part::default()
                 };
-                self.label[s] = id;
-                self.stack.clear();
-                self.members.clear();
-                self.stack.push(s as u32);
-                while let Some(p) = self.stack.pop() {
-                    self.members.push(p);
-                    let p = p as usize;
-                    let (px, py) = (p % w, p / w);
-                    let z = fg.depth_m[p];
-                    part.count += 1;
-                    part.area += z * z * proj.inv_fx * proj.inv_fy;
-                    part.sx += px as f64;
-                    part.sy += py as f64;
-                    part.roi.x0 = part.roi.x0.min(px);
-                    part.roi.x1 = part.roi.x1.max(px + 1);
-                    part.roi.y0 = part.roi.y0.min(py);
-                    part.roi.y1 = part.roi.y1.max(py + 1);
-                    let (xa, xb) = (px.saturating_sub(1).max(roi.x0), (px + 2).min(roi.x1));
-                    let (ya, yb) = (py.saturating_sub(1).max(roi.y0), (py + 2).min(roi.y1));
-                    for qy in ya..yb {
-                        for qx in xa..xb {
-                            let q = qy * w + qx;
-                            let zq = fg.depth_m[q];
-                            if zq > 0.0 && self.label[q] == 0 && (zq - z).abs() < config.join_m {
-                                self.label[q] = id;
-                                self.stack.push(q as u32);
-                            }
-                        }
-                    }
-                }
-                if part.count < SPECK_PIXELS {
-                    for &m in &self.members {
-                        self.label[m as usize] = SPECK;
-                    }
-                    n_parts -= 1;
-                    continue;
-                }
-                self.parts[n_parts - 1] = part;
-            }
-            if overflow {
-                break;
+                n_parts += 1;
             }
         }
         self.last_parts = n_parts;
@@ -173,6 +225,34 @@ impl PersonSelect {
             // structured-light camera fall apart) or too many to tell apart: leave
             // the frame as it is.
             return;
+        }
+        // Pass 2: each part's surface, centroid and box.
+        let mut area = [0.0f64; MAX_PARTS];
+        for y in roi.y0..roi.y1 {
+            for x in roi.x0..roi.x1 {
+                let i = y * w + x;
+                if !(fg.depth_m[i] > 0.0) {
+                    continue;
+                }
+                let l = self.label[i];
+                let s = self.slot[self.parent[l as usize] as usize];
+                if s == NO_PART {
+                    continue;
+                }
+                let part = &mut self.parts[s as usize];
+                let z = fg.depth_m[i] as f64;
+                area[s as usize] += z * z;
+                part.sx += x as f64;
+                part.sy += y as f64;
+                part.roi.x0 = part.roi.x0.min(x);
+                part.roi.x1 = part.roi.x1.max(x + 1);
+                part.roi.y0 = part.roi.y0.min(y);
+                part.roi.y1 = part.roi.y1.max(y + 1);
+            }
+        }
+        let px_area = proj.inv_fx as f64 * proj.inv_fy as f64;
+        for (p, a) in self.parts[..n_parts].iter_mut().zip(area) {
+            p.area = (a * px_area) as f32;
         }
         // The chosen part: among those large enough for a person, the one nearest
         // the target (else the image centre); if none is, the largest.
@@ -240,14 +320,15 @@ impl PersonSelect {
         for y in roi.y0..roi.y1 {
             for x in roi.x0..roi.x1 {
                 let i = y * w + x;
-                let l = self.label[i];
-                if l == 0 {
+                if !(fg.depth_m[i] > 0.0) {
                     continue;
                 }
-                let keep_it = if l == SPECK {
+                let l = self.label[i];
+                let s = self.slot[self.parent[l as usize] as usize];
+                let keep_it = if s == NO_PART {
                     x >= keep_box.x0 && x < keep_box.x1 && y >= keep_box.y0 && y < keep_box.y1
                 } else {
-                    kept[l as usize - 1]
+                    kept[s as usize]
                 };
                 if !keep_it {
                     fg.depth_m[i] = 0.0;
@@ -358,5 +439,93 @@ mod tests {
         };
         sel.run(&off, &proj, None, &mut fg3);
         assert_eq!(fg3.count, before);
+    }
+
+    /// Connected parts by a plain flood fill from each unlabelled pixel in raster
+    /// order (8-neighbours within the region, depths nearer than `join`).
+    fn reference_parts(fg: &Foreground, join: f32) -> Vec<u32> {
+        let (w, roi) = (fg.width, fg.roi);
+        let mut lab = vec![0u32; fg.width * fg.height];
+        let mut next = 0;
+        for y in roi.y0..roi.y1 {
+            for x in roi.x0..roi.x1 {
+                let s = y * w + x;
+                if !(fg.depth_m[s] > 0.0) || lab[s] != 0 {
+                    continue;
+                }
+                next += 1;
+                lab[s] = next;
+                let mut stack = vec![(x, y)];
+                while let Some((px, py)) = stack.pop() {
+                    let z = fg.depth_m[py * w + px];
+                    for qy in py.saturating_sub(1).max(roi.y0)..(py + 2).min(roi.y1) {
+                        for qx in px.saturating_sub(1).max(roi.x0)..(px + 2).min(roi.x1) {
+                            let q = qy * w + qx;
+                            let zq = fg.depth_m[q];
+                            if zq > 0.0 && lab[q] == 0 && (zq - z).abs() < join {
+                                lab[q] = next;
+                                stack.push((qx, qy));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        lab
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn labelling_matches_a_flood_fill(
+            w in 3usize..40, h in 3usize..30, seed in proptest::prelude::any::<u64>(),
+            fill in 0.2f64..0.9,
+        ) {
+            let mut s = seed | 1;
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut fg = Foreground::new(w, h);
+            let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+            for y in 0..h {
+                for x in 0..w {
+                    if (rnd() % 1000) as f64 / 1000.0 < fill {
+                        // Depths in three layers 0.2 m apart, so both joins and cuts.
+                        let z = 1.0 + 0.2 * (rnd() % 3) as f32 + 0.01 * (rnd() % 5) as f32;
+                        fg.depth_m[y * w + x] = z;
+                        fg.count += 1;
+                        roi = roi.union(&Roi { x0: x, y0: y, x1: x + 1, y1: y + 1 });
+                    }
+                }
+            }
+            if fg.count == 0 {
+                return Ok(());
+            }
+            fg.roi = roi;
+            let k = crate::camera::Intrinsics {
+                width: w as u32, height: h as u32, fx: 50.0, fy: 50.0,
+                cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0,
+            };
+            let join = 0.15;
+            let reference = reference_parts(&fg, join);
+            let mut sel = PersonSelect::new(w * h);
+            let config = PersonConfig { join_m: join, ..PersonConfig::default() };
+            sel.run(&config, &k.projection(), None, &mut fg.clone());
+            // Same partition: labels map one to one, and in the same order of
+            // first pixels.
+            let mut map = std::collections::HashMap::new();
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    let i = y * w + x;
+                    if reference[i] == 0 {
+                        continue;
+                    }
+                    let l = sel.label[i];
+                    let r = sel.parent[l as usize];
+                    let e = *map.entry(reference[i]).or_insert(r);
+                    proptest::prop_assert_eq!(e, r);
+                }
+            }
+            let mut pairs: Vec<(u32, u32)> = map.into_iter().collect();
+            pairs.sort_unstable();
+            proptest::prop_assert!(pairs.windows(2).all(|p| p[0].1 < p[1].1));
+        }
     }
 }

@@ -503,6 +503,91 @@ pub fn median_filter_near(
     }
 }
 
+/// Raw foreground bits of one row: bit `j` of word `k` set when pixel `64 k + j` (not
+/// the row's first or last) has `lowest <= row[x] <= lim[x]`. With AVX2, 32 pixels
+/// per comparison; otherwise (and for a last partial word) [`foreground_word_plain`].
+fn foreground_row(row: &[u16], lim: &[u16], lowest: u16, bits: &mut [u64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { foreground_row_avx2(row, lim, lowest, bits) };
+        return;
+    }
+    for (k, word) in bits.iter_mut().enumerate() {
+        *word = foreground_word_plain(row, lim, lowest, k);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn foreground_row_avx2(row: &[u16], lim: &[u16], lowest: u16, bits: &mut [u64]) {
+    let w = row.len();
+    for (k, word) in bits.iter_mut().enumerate() {
+        *word = if k * 64 + 64 <= w {
+            let mut keep = u64::MAX;
+            if k == 0 {
+                keep &= !1;
+            }
+            if k * 64 + 64 == w {
+                keep &= !(1u64 << 63);
+            }
+            // SAFETY: AVX2 is enabled here; both slices are 64 long.
+            let m = unsafe {
+                foreground_word_avx2(&row[k * 64..k * 64 + 64], &lim[k * 64..k * 64 + 64], lowest)
+            };
+            m & keep
+        } else {
+            foreground_word_plain(row, lim, lowest, k)
+        };
+    }
+}
+
+/// Word `k` of [`foreground_row`], one pixel at a time (the reference, and the path without
+/// AVX2 or for a row's last partial word).
+fn foreground_word_plain(row: &[u16], lim: &[u16], lowest: u16, k: usize) -> u64 {
+    let w = row.len();
+    let (a, b) = ((k * 64).max(1), (k * 64 + 64).min(w - 1));
+    let mut m = 0u64;
+    if a < b {
+        for (j, (&d, &l)) in row[a..b].iter().zip(&lim[a..b]).enumerate() {
+            m |= (((d >= lowest) & (d <= l)) as u64) << (a - k * 64 + j);
+        }
+    }
+    m
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn foreground_word_avx2(row: &[u16], lim: &[u16], lowest: u16) -> u64 {
+    use std::arch::x86_64::*;
+    debug_assert!(row.len() >= 64 && lim.len() >= 64);
+    let lo = _mm256_set1_epi16(lowest as i16);
+    let mut m = 0u64;
+    for half in 0..2 {
+        let mut ok = [_mm256_setzero_si256(); 2];
+        for (q, o) in ok.iter_mut().enumerate() {
+            let off = half * 32 + q * 16;
+            // SAFETY: off + 16 <= 64 <= both lengths; unaligned loads.
+            let (d, l) = unsafe {
+                (
+                    _mm256_loadu_si256(row.as_ptr().add(off) as *const __m256i),
+                    _mm256_loadu_si256(lim.as_ptr().add(off) as *const __m256i),
+                )
+            };
+            // d >= lowest: max(d, lowest) == d; d <= l: min(d, l) == d (unsigned).
+            let ge = _mm256_cmpeq_epi16(_mm256_max_epu16(d, lo), d);
+            let le = _mm256_cmpeq_epi16(_mm256_min_epu16(d, l), d);
+            *o = _mm256_and_si256(ge, le);
+        }
+        // 16-bit lanes to bytes (packs works within 128-bit halves: reorder).
+        let bytes = _mm256_permute4x64_epi64(_mm256_packs_epi16(ok[0], ok[1]), 0b11_01_10_00);
+        let bits = _mm256_movemask_epi8(bytes) as u32 as u64;
+        m |= bits << (32 * half);
+    }
+    m
+}
+
 /// The preprocessing stage: owns its configuration, the filter network and the
 /// (filtered) background.
 #[derive(Debug, Clone)]
@@ -703,16 +788,8 @@ impl Preprocess {
             let bits = &mut out.raw_bits[y * words..(y + 1) * words];
             let mut first = usize::MAX;
             let mut last = 0;
-            // A word of 64 pixels at a time, without branches.
-            for (k, word) in bits.iter_mut().enumerate() {
-                let (a, b) = ((k * 64).max(1), (k * 64 + 64).min(w - 1));
-                let mut m = 0u64;
-                if a < b {
-                    for (j, (&d, &l)) in row[a..b].iter().zip(&lim[a..b]).enumerate() {
-                        m |= (((d >= lowest) & (d <= l)) as u64) << (a - k * 64 + j);
-                    }
-                }
-                *word = m;
+            foreground_row(row, lim, lowest, bits);
+            for (k, &m) in bits.iter().enumerate() {
                 if m != 0 {
                     first = first.min(k * 64 + m.trailing_zeros() as usize);
                     last = k * 64 + 63 - m.leading_zeros() as usize;
@@ -894,6 +971,25 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn foreground_words_match_the_plain_test(
+            w in 2usize..300, seed in any::<u64>(), lowest in 0u16..3000,
+        ) {
+            let mut s = seed | 1;
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let row: Vec<u16> = (0..w).map(|_| match rnd() % 8 {
+                0 => 0, 1 => u16::MAX, 2 => lowest, _ => (rnd() % 6000) as u16,
+            }).collect();
+            let lim: Vec<u16> = row.iter().map(|&d| match rnd() % 4 {
+                0 => d, 1 => d.saturating_sub(1), 2 => 0, _ => (rnd() % 6000) as u16,
+            }).collect();
+            let mut fast = vec![0u64; w.div_ceil(64)];
+            foreground_row(&row, &lim, lowest, &mut fast);
+            for (k, &m) in fast.iter().enumerate() {
+                prop_assert_eq!(m, foreground_word_plain(&row, &lim, lowest, k), "word {}", k);
+            }
+        }
+
         #[test]
         fn median_matches_sort_reference(
             w in 3usize..40, h in 3usize..30, k5 in any::<bool>(), seed in any::<u64>(),

@@ -561,7 +561,7 @@ impl Tracker {
             self.geodesics_from(c);
             self.join_islands(c);
         } else {
-            self.map.settled = 0;
+            self.map.clear();
         }
         let t3 = Instant::now();
         // 4. Landmarks, by state.

@@ -257,6 +257,11 @@ impl SelectionNetwork {
         SelectionNetwork { pairs: kept, n }
     }
 
+    /// The comparators, in order: each leaves the smaller value on its first wire.
+    pub fn pairs(&self) -> &[(u8, u8)] {
+        &self.pairs
+    }
+
     /// Number of comparators.
     pub fn len(&self) -> usize {
         self.pairs.len()
@@ -291,6 +296,84 @@ impl SelectionNetwork {
 
 const LANES: usize = 32;
 
+/// Compare–exchange of wires `a` and `b`, lane by lane (the smaller to `a`).
+#[inline(always)]
+fn cx<const N: usize>(v: &mut [[i16; LANES]; N], a: usize, b: usize) {
+    let (x, y) = (v[a], v[b]);
+    let mut lo = [0i16; LANES];
+    let mut hi = [0i16; LANES];
+    for l in 0..LANES {
+        lo[l] = x[l].min(y[l]);
+        hi[l] = x[l].max(y[l]);
+    }
+    v[a] = lo;
+    v[b] = hi;
+}
+
+/// The comparators of the 3×3 and 5×5 median networks ([`SelectionNetwork::median`]
+/// of 9 and 25, checked in the tests), handed to macro `$m` after its arguments, so
+/// that each instruction set expands them into straight-line code with constant
+/// wires (which then live in registers).
+macro_rules! median9_pairs {
+    ($m:ident!($($args:tt)*)) => {
+        $m!($($args)* [
+            (0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (1, 2), (5, 6),
+            (0, 4), (1, 5), (2, 6), (3, 7), (2, 4), (3, 5), (1, 2), (3, 4), (5, 6), (0, 8),
+            (4, 8), (2, 4), (3, 5), (3, 4)
+        ])
+    };
+}
+
+macro_rules! median25_pairs {
+    ($m:ident!($($args:tt)*)) => {
+        $m!($($args)* [
+            (0, 1), (2, 3), (4, 5), (6, 7), (8, 9), (10, 11), (12, 13), (14, 15), (16, 17),
+            (18, 19), (20, 21), (22, 23), (0, 2), (1, 3), (4, 6), (5, 7), (8, 10), (9, 11),
+            (12, 14), (13, 15), (16, 18), (17, 19), (20, 22), (21, 23), (1, 2), (5, 6),
+            (9, 10), (13, 14), (17, 18), (21, 22), (0, 4), (1, 5), (2, 6), (3, 7), (8, 12),
+            (9, 13), (10, 14), (11, 15), (16, 20), (17, 21), (18, 22), (19, 23), (2, 4),
+            (3, 5), (10, 12), (11, 13), (18, 20), (19, 21), (1, 2), (3, 4), (5, 6),
+            (9, 10), (11, 12), (13, 14), (17, 18), (19, 20), (21, 22), (0, 8), (1, 9),
+            (2, 10), (3, 11), (4, 12), (5, 13), (6, 14), (7, 15), (16, 24), (4, 8), (5, 9),
+            (6, 10), (7, 11), (20, 24), (2, 4), (3, 5), (6, 8), (7, 9), (10, 12), (11, 13),
+            (18, 20), (19, 21), (22, 24), (1, 2), (3, 4), (5, 6), (7, 8), (9, 10),
+            (11, 12), (13, 14), (17, 18), (19, 20), (21, 22), (23, 24), (0, 16), (1, 17),
+            (2, 18), (3, 19), (4, 20), (5, 21), (6, 22), (7, 23), (8, 24), (8, 16),
+            (9, 17), (10, 18), (11, 19), (12, 20), (13, 21), (6, 10), (7, 11), (12, 16),
+            (13, 17), (10, 12), (11, 13), (11, 12)
+        ])
+    };
+}
+
+/// A network's comparators as a table.
+macro_rules! pair_table {
+    ([$(($a:literal, $b:literal)),* $(,)?]) => {
+        &[$(($a, $b)),*]
+    };
+}
+
+/// The network applied to wires `$v` with `cx`.
+macro_rules! apply_network {
+    ($v:ident, [$(($a:literal, $b:literal)),* $(,)?]) => {
+        $(cx($v, $a, $b);)*
+    };
+}
+
+#[allow(dead_code)]
+const MEDIAN9: &[(u8, u8)] = median9_pairs!(pair_table!());
+#[allow(dead_code)]
+const MEDIAN25: &[(u8, u8)] = median25_pairs!(pair_table!());
+
+#[inline(always)]
+fn median9(v: &mut [[i16; LANES]; 9]) {
+    median9_pairs!(apply_network!(v,));
+}
+
+#[inline(always)]
+fn median25(v: &mut [[i16; LANES]; 25]) {
+    median25_pairs!(apply_network!(v,));
+}
+
 /// Median filter of a 16-bit image inside `roi`, borders replicated; writes `out` only
 /// inside `roi`. All window samples count, zeros ("no measurement") included, as in
 /// OpenCV's `medianBlur`, so isolated pixels vanish and small holes close.
@@ -307,13 +390,176 @@ pub fn median_filter(
     out: &mut [u16],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { median_filter_avx2(net, radius, src, width, height, roi, out) };
-        return;
+    {
+        if std::arch::is_x86_feature_detected!("avx512bw") {
+            // SAFETY: the processor has AVX-512BW (checked just above).
+            unsafe { median_filter_avx512(net, radius, src, width, height, roi, out) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            unsafe { median_filter_avx2(net, radius, src, width, height, roi, out) };
+            return;
+        }
     }
     median_filter_impl(net, radius, src, width, height, roi, out);
 }
+
+/// [`median_filter`] compiled for AVX-512BW: a wire of 32 lanes is one register,
+/// and the 25 wires of the 5×5 network all stay in registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512bw")]
+unsafe fn median_filter_avx512(
+    net: &SelectionNetwork,
+    radius: usize,
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    out: &mut [u16],
+) {
+    if roi.is_empty() {
+        return;
+    }
+    // SAFETY (both): AVX-512BW is enabled in this function.
+    match radius {
+        1 => unsafe { median3_avx512(src, width, height, roi, out) },
+        2 => unsafe { median5_avx512(src, width, height, roi, out) },
+        _ => median_filter_impl(net, radius, src, width, height, roi, out),
+    }
+}
+
+/// Compare–exchanges of 32 unsigned 16-bit lanes in `__m512i` wires.
+#[cfg(target_arch = "x86_64")]
+macro_rules! apply_network_512 {
+    ($v:ident, [$(($a:literal, $b:literal)),* $(,)?]) => {
+        $({
+            let (x, y) = ($v[$a], $v[$b]);
+            $v[$a] = _mm512_min_epu16(x, y);
+            $v[$b] = _mm512_max_epu16(x, y);
+        })*
+    };
+}
+
+/// `[f(0), f(1), …, f(8)]` written out (and the same for 25).
+#[cfg(target_arch = "x86_64")]
+macro_rules! wires9 {
+    ($f:ident) => {
+        [
+            $f(0),
+            $f(1),
+            $f(2),
+            $f(3),
+            $f(4),
+            $f(5),
+            $f(6),
+            $f(7),
+            $f(8),
+        ]
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+macro_rules! wires25 {
+    ($f:ident) => {
+        [
+            $f(0),
+            $f(1),
+            $f(2),
+            $f(3),
+            $f(4),
+            $f(5),
+            $f(6),
+            $f(7),
+            $f(8),
+            $f(9),
+            $f(10),
+            $f(11),
+            $f(12),
+            $f(13),
+            $f(14),
+            $f(15),
+            $f(16),
+            $f(17),
+            $f(18),
+            $f(19),
+            $f(20),
+            $f(21),
+            $f(22),
+            $f(23),
+            $f(24),
+        ]
+    };
+}
+
+/// The `SIDE × SIDE` median in explicit AVX-512BW registers: 32 outputs per
+/// block, every wire a register; blocks at the image's left or right edge (whose
+/// windows leave it) go the portable way.
+#[cfg(target_arch = "x86_64")]
+macro_rules! median_avx512 {
+    ($name:ident, $side:literal, $n:literal, $pairs:ident, $wires:ident, $portable:ty) => {
+        #[target_feature(enable = "avx512bw")]
+        unsafe fn $name(src: &[u16], width: usize, height: usize, roi: Roi, out: &mut [u16]) {
+            use std::arch::x86_64::*;
+            const R: usize = $side / 2;
+            for y in roi.y0..roi.y1 {
+                let mut rows = [0usize; $side];
+                for (dy, r) in rows.iter_mut().enumerate() {
+                    let yy = (y as isize + dy as isize - R as isize).clamp(0, height as isize - 1);
+                    *r = yy as usize * width;
+                }
+                let mut x = roi.x0;
+                while x < roi.x1 {
+                    let n = LANES.min(roi.x1 - x);
+                    // A block reaching past the right edge is computed shifted
+                    // left as far as it must (every window inside the row), and
+                    // stored in its lanes only.
+                    let fits = x >= R && x + n + R <= width && width >= LANES + 2 * R;
+                    if !fits {
+                        let block = Roi {
+                            x0: x,
+                            y0: y,
+                            x1: x + n,
+                            y1: y + 1,
+                        };
+                        median_strips::<$side, $n, $portable>(src, width, height, block, out);
+                        x += LANES;
+                        continue;
+                    }
+                    let xs = x.min(width - R - LANES);
+                    let shift = x - xs;
+                    // SAFETY: rows are inside the image and x − R .. x + LANES + R
+                    // inside the row (checked above).
+                    let load = |k: usize| unsafe {
+                        let at = rows[k / $side] + xs + k % $side - R;
+                        _mm512_loadu_si512(src.as_ptr().add(at) as *const _)
+                    };
+                    // (Each wire by its own constant, so that all stay registers.)
+                    let mut v: [__m512i; $n] = $wires!(load);
+                    $pairs!(apply_network_512!(v,));
+                    let o = y * width + xs;
+                    let mask = (if n == LANES {
+                        u32::MAX
+                    } else {
+                        (1u32 << n) - 1
+                    }) << shift;
+                    assert!(o + shift + n <= out.len());
+                    // SAFETY: the masked lanes o + shift .. o + shift + n lie inside
+                    // `out` (and no other lane is written).
+                    unsafe {
+                        _mm512_mask_storeu_epi16(out.as_mut_ptr().add(o) as *mut _, mask, v[$n / 2])
+                    };
+                    x += LANES;
+                }
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+median_avx512!(median3_avx512, 3, 9, median9_pairs, wires9, Median9);
+#[cfg(target_arch = "x86_64")]
+median_avx512!(median5_avx512, 5, 25, median25_pairs, wires25, Median25);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
@@ -344,22 +590,64 @@ fn median_filter_impl(
     if roi.is_empty() {
         return;
     }
-    if radius == 0 {
-        for y in roi.y0..roi.y1 {
-            let r = y * width;
-            out[r + roi.x0..r + roi.x1].copy_from_slice(&src[r + roi.x0..r + roi.x1]);
+    match radius {
+        0 => {
+            for y in roi.y0..roi.y1 {
+                let r = y * width;
+                out[r + roi.x0..r + roi.x1].copy_from_slice(&src[r + roi.x0..r + roi.x1]);
+            }
         }
-        return;
+        1 => median_strips::<3, 9, Median9>(src, width, height, roi, out),
+        2 => median_strips::<5, 25, Median25>(src, width, height, roi, out),
+        // (The kernels are 1×1, 3×3 and 5×5.)
+        _ => {
+            let mut lanes = vec![[0i16; LANES]; side * side];
+            generic_strips(net, radius, src, width, height, roi, out, &mut lanes);
+        }
     }
+}
+
+/// A straight-line median network of `N` wires.
+trait Network<const N: usize> {
+    fn apply(v: &mut [[i16; LANES]; N]);
+}
+
+struct Median9;
+impl Network<9> for Median9 {
+    #[inline(always)]
+    fn apply(v: &mut [[i16; LANES]; 9]) {
+        median9(v)
+    }
+}
+
+struct Median25;
+impl Network<25> for Median25 {
+    #[inline(always)]
+    fn apply(v: &mut [[i16; LANES]; 25]) {
+        median25(v)
+    }
+}
+
+/// The median of every `SIDE × SIDE` window in `roi`, `LANES` outputs at a time
+/// through the straight-line network `M` (inlined, so compiled for the caller's
+/// instruction set).
+#[inline(always)]
+fn median_strips<const SIDE: usize, const N: usize, M: Network<N>>(
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    out: &mut [u16],
+) {
+    let radius = SIDE / 2;
     // Lanes hold `value ^ 0x8000` as i16: the order of u16 values maps onto signed
     // order, whose min / max the baseline x86-64 vector instructions have.
-    let mut lanes = [[0i16; LANES]; 25];
-    let lanes = &mut lanes[..side * side];
+    let mut lanes = [[0i16; LANES]; N];
     let clamp_x = |x: isize| x.clamp(0, width as isize - 1) as usize;
     let bias = |v: u16| (v ^ 0x8000) as i16;
     for y in roi.y0..roi.y1 {
-        let mut rows = [0usize; 5];
-        for (dy, r) in rows.iter_mut().enumerate().take(side) {
+        let mut rows = [0usize; SIDE];
+        for (dy, r) in rows.iter_mut().enumerate() {
             let yy = (y as isize + dy as isize - radius as isize).clamp(0, height as isize - 1);
             *r = yy as usize * width;
         }
@@ -367,10 +655,10 @@ fn median_filter_impl(
         while x < roi.x1 {
             let n = LANES.min(roi.x1 - x);
             let interior = x >= radius && x + LANES + radius <= width;
-            for dy in 0..side {
+            for dy in 0..SIDE {
                 let row = &src[rows[dy]..rows[dy] + width];
-                for dx in 0..side {
-                    let lane = &mut lanes[dy * side + dx];
+                for dx in 0..SIDE {
+                    let lane = &mut lanes[dy * SIDE + dx];
                     if interior {
                         let start = x + dx - radius;
                         for (v, &s) in lane.iter_mut().zip(&row[start..start + LANES]) {
@@ -382,6 +670,47 @@ fn median_filter_impl(
                                 clamp_x(x as isize + l as isize + dx as isize - radius as isize);
                             *v = bias(row[xx]);
                         }
+                    }
+                }
+            }
+            M::apply(&mut lanes);
+            let m = &lanes[N / 2];
+            let o = y * width + x;
+            for (d, &v) in out[o..o + n].iter_mut().zip(&m[..n]) {
+                *d = (v as u16) ^ 0x8000;
+            }
+            x += LANES;
+        }
+    }
+}
+
+/// [`median_strips`] for any window, through `net` at run time.
+#[allow(clippy::too_many_arguments)]
+fn generic_strips(
+    net: &SelectionNetwork,
+    radius: usize,
+    src: &[u16],
+    width: usize,
+    height: usize,
+    roi: Roi,
+    out: &mut [u16],
+    lanes: &mut [[i16; LANES]],
+) {
+    let side = 2 * radius + 1;
+    let clamp = |v: isize, n: usize| v.clamp(0, n as isize - 1) as usize;
+    for y in roi.y0..roi.y1 {
+        let mut x = roi.x0;
+        while x < roi.x1 {
+            let n = LANES.min(roi.x1 - x);
+            for dy in 0..side {
+                let row = clamp(y as isize + dy as isize - radius as isize, height) * width;
+                for dx in 0..side {
+                    for (l, v) in lanes[dy * side + dx].iter_mut().enumerate() {
+                        let xx = clamp(
+                            x as isize + l as isize + dx as isize - radius as isize,
+                            width,
+                        );
+                        *v = (src[row + xx] ^ 0x8000) as i16;
                     }
                 }
             }
@@ -949,6 +1278,12 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
+    fn straight_line_networks_are_the_generated_ones() {
+        assert_eq!(MEDIAN9, SelectionNetwork::median(9).pairs());
+        assert_eq!(MEDIAN25, SelectionNetwork::median(25).pairs());
+    }
+
+    #[test]
     fn network_sizes_are_small() {
         assert!(SelectionNetwork::median(9).len() <= 25);
         assert!(SelectionNetwork::median(25).len() <= 160);
@@ -992,7 +1327,7 @@ mod tests {
 
         #[test]
         fn median_matches_sort_reference(
-            w in 3usize..40, h in 3usize..30, k5 in any::<bool>(), seed in any::<u64>(),
+            w in 3usize..120, h in 3usize..30, k5 in any::<bool>(), seed in any::<u64>(),
             zeros in 0.0f64..0.5,
         ) {
             let mut s = seed | 1;
@@ -1003,8 +1338,33 @@ mod tests {
             let r = if k5 { 2 } else { 1 };
             let net = SelectionNetwork::median((2 * r + 1) * (2 * r + 1));
             let mut out = vec![0u16; w * h];
-            median_filter(&net, r, &src, w, h, Roi { x0: 0, y0: 0, x1: w, y1: h }, &mut out);
-            prop_assert_eq!(out, reference::median_filter(&src, w, h, r));
+            let all = Roi { x0: 0, y0: 0, x1: w, y1: h };
+            median_filter(&net, r, &src, w, h, all, &mut out);
+            let want = reference::median_filter(&src, w, h, r);
+            prop_assert_eq!(&out, &want);
+            // Every instruction set's version, not only the one this processor picks.
+            let mut plain = vec![0u16; w * h];
+            median_filter_impl(&net, r, &src, w, h, all, &mut plain);
+            prop_assert_eq!(&plain, &want, "portable");
+            let mut lanes = vec![[0i16; LANES]; (2 * r + 1) * (2 * r + 1)];
+            let mut generic = vec![0u16; w * h];
+            generic_strips(&net, r, &src, w, h, all, &mut generic, &mut lanes);
+            prop_assert_eq!(&generic, &want, "run-time network");
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    let mut v = vec![0u16; w * h];
+                    // SAFETY: AVX2 is present (checked).
+                    unsafe { median_filter_avx2(&net, r, &src, w, h, all, &mut v) };
+                    prop_assert_eq!(&v, &want, "avx2");
+                }
+                if std::arch::is_x86_feature_detected!("avx512bw") {
+                    let mut v = vec![0u16; w * h];
+                    // SAFETY: AVX-512BW is present (checked).
+                    unsafe { median_filter_avx512(&net, r, &src, w, h, all, &mut v) };
+                    prop_assert_eq!(&v, &want, "avx512");
+                }
+            }
         }
     }
 }

@@ -91,8 +91,10 @@ fn find(parent: &mut [u32], mut l: u32) -> u32 {
 }
 
 /// Joins label `l` (0: none yet) with foreground pixel `q`'s set when its depth is
-/// within `join` of `z`.
+/// within `join` of `z`; `last` is the provisional label joined last for this pixel
+/// (0 before the first).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn join_label(
     label: &[u32],
     parent: &mut [u32],
@@ -101,10 +103,18 @@ fn join_label(
     z: f32,
     join: f32,
     l: &mut u32,
+    last: &mut u32,
 ) {
     let zq = depth[q];
     if zq > 0.0 && (zq - z).abs() < join {
-        let r = find(parent, label[q]);
+        let lq = label[q];
+        if lq == *last {
+            // The same provisional label as the neighbour joined just before: its
+            // set is joined already.
+            return;
+        }
+        *last = lq;
+        let r = find(parent, lq);
         if *l == 0 {
             *l = r;
         } else if r != *l {
@@ -163,16 +173,17 @@ impl PersonSelect {
                         continue;
                     }
                     let mut l = 0u32;
+                    let mut last = 0u32;
                     if x > roi.x0 {
-                        join_label(label, parent, depth, i - 1, z, join, &mut l);
+                        join_label(label, parent, depth, i - 1, z, join, &mut l, &mut last);
                     }
                     if up {
                         if x > roi.x0 {
-                            join_label(label, parent, depth, i - w - 1, z, join, &mut l);
+                            join_label(label, parent, depth, i - w - 1, z, join, &mut l, &mut last);
                         }
-                        join_label(label, parent, depth, i - w, z, join, &mut l);
+                        join_label(label, parent, depth, i - w, z, join, &mut l, &mut last);
                         if x + 1 < roi.x1 {
-                            join_label(label, parent, depth, i - w + 1, z, join, &mut l);
+                            join_label(label, parent, depth, i - w + 1, z, join, &mut l, &mut last);
                         }
                     }
                     if l == 0 {

@@ -680,30 +680,72 @@ impl Tracker {
         let fg = &self.fg;
         let [cu, cv] = self.proj.pixel_from_camera(fg.centroid)?;
         let roi = fg.roi;
-        let mut best = None;
-        let mut best_d = f32::INFINITY;
-        for y in roi.y0..roi.y1 {
-            let dv = y as f32 - cv;
-            if dv * dv >= best_d {
-                continue;
+        if roi.is_empty() || !(cu.is_finite() && cv.is_finite()) {
+            return None;
+        }
+        // Rows outward from the centroid's, each searched only as wide as can
+        // still beat the best so far; the best is the least (distance², index),
+        // as a raster scan keeping the first of equals would find it.
+        let yc = (cv.round().max(roi.y0 as f32) as usize).min(roi.y1 - 1);
+        let mut best: Option<(f32, usize)> = None;
+        let beats = |d: f32, i: usize, best: &Option<(f32, usize)>| match *best {
+            None => true,
+            Some((bd, bi)) => d < bd || (d == bd && i < bi),
+        };
+        for k in 0.. {
+            let rows = [yc.checked_sub(k), Some(yc + k)];
+            let mut any = false;
+            for y in rows.into_iter().flatten().take(if k == 0 { 1 } else { 2 }) {
+                if y < roi.y0 || y >= roi.y1 {
+                    continue;
+                }
+                any = true;
+                let dv = y as f32 - cv;
+                let (x0, x1) = match best {
+                    None => (roi.x0, roi.x1),
+                    Some((bd, _)) => {
+                        let room = bd - dv * dv;
+                        if room < 0.0 {
+                            continue;
+                        }
+                        let r = room.sqrt() + 1.0;
+                        let a = (cu - r).floor().max(roi.x0 as f32) as usize;
+                        let b = ((cu + r).ceil() as usize + 1).min(roi.x1);
+                        (a.max(roi.x0), b)
+                    }
+                };
+                for x in x0..x1 {
+                    let i = y * fg.width + x;
+                    if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
+                        continue;
+                    }
+                    if exclude != [false; 4] && self.maps.covers(exclude, i) {
+                        continue;
+                    }
+                    let du = x as f32 - cu;
+                    let d = du * du + dv * dv;
+                    if beats(d, i, &best) {
+                        best = Some((d, i));
+                    }
+                }
             }
-            for x in roi.x0..roi.x1 {
-                let i = y * fg.width + x;
-                if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
-                    continue;
-                }
-                if exclude != [false; 4] && self.maps.covers(exclude, i) {
-                    continue;
-                }
-                let du = x as f32 - cu;
-                let d = du * du + dv * dv;
-                if d < best_d {
-                    best_d = d;
-                    best = Some(i as u32);
+            if !any && (k > yc.saturating_sub(roi.y0) && yc + k >= roi.y1) {
+                break;
+            }
+            // Rows farther out on either side lie farther than the next ones.
+            if let Some((bd, _)) = best {
+                let next = [yc.checked_sub(k + 1), Some(yc + k + 1)]
+                    .into_iter()
+                    .flatten()
+                    .filter(|&y| y >= roi.y0 && y < roi.y1)
+                    .map(|y| (y as f32 - cv) * (y as f32 - cv))
+                    .fold(f32::INFINITY, f32::min);
+                if next > bd {
+                    break;
                 }
             }
         }
-        best
+        best.map(|(_, i)| i as u32)
     }
 
     fn extremities_at(&mut self, tau: f32) {
@@ -1636,4 +1678,76 @@ fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
 #[inline]
 fn norm(a: [f32; 3]) -> f32 {
     dot(a, a).sqrt()
+}
+
+#[cfg(all(test, feature = "synth"))]
+mod tests {
+    use super::*;
+    use crate::synth::{BodyShape, CameraProfile, Motion, Scene};
+
+    impl Tracker {
+        /// [`Tracker::nearest_to_centroid`] as a plain raster scan keeping the first
+        /// of equal distances.
+        fn nearest_reference(&self, exclude: [bool; 4]) -> Option<u32> {
+            let fg = &self.fg;
+            let [cu, cv] = self.proj.pixel_from_camera(fg.centroid)?;
+            let roi = fg.roi;
+            let mut best = None;
+            let mut best_d = f32::INFINITY;
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    let i = y * fg.width + x;
+                    if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
+                        continue;
+                    }
+                    if exclude != [false; 4] && self.maps.covers(exclude, i) {
+                        continue;
+                    }
+                    let (du, dv) = (x as f32 - cu, y as f32 - cv);
+                    let d = du * du + dv * dv;
+                    if d < best_d {
+                        best_d = d;
+                        best = Some(i as u32);
+                    }
+                }
+            }
+            best
+        }
+    }
+
+    /// The outward search finds the raster scan's pixel, frame after frame, with and
+    /// without limbs' maps excluded, in both camera profiles.
+    #[test]
+    fn centre_search_matches_the_raster_scan() {
+        for (profile, motion) in [
+            (CameraProfile::Kinect, Motion::HandFront),
+            (CameraProfile::TimeOfFlight, Motion::Wave),
+        ] {
+            let scene = Scene::new(profile, BodyShape::AVERAGE, motion);
+            let k = profile.intrinsics();
+            let bg = scene.render_background();
+            let mut t = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).unwrap();
+            let mut pose = Pose::default();
+            let mut checked = 0;
+            for i in (0..120).step_by(3) {
+                let f = scene.render(i);
+                t.track(&f.depth, None, i as i64 * 33_333_333, &mut pose)
+                    .unwrap();
+                for ex in [
+                    [false; 4],
+                    [true, false, false, false],
+                    [false, true, true, false],
+                ] {
+                    assert_eq!(
+                        t.nearest_to_centroid(ex),
+                        t.nearest_reference(ex),
+                        "frame {i}"
+                    );
+                    checked += 1;
+                }
+            }
+            assert!(checked > 100);
+            assert!(t.nearest_to_centroid([false; 4]).is_some());
+        }
+    }
 }

@@ -169,6 +169,8 @@ pub struct Foreground {
     pub count: usize,
     /// Mean of the foreground points (zero when there are none).
     pub centroid: [f32; 3],
+    /// Largest foreground depth, metres (zero when there is none).
+    pub max_depth_m: f32,
     /// Previous frame's cleared region, so that stale values never survive.
     dirty: Roi,
     /// One bit per pixel of the raw (unfiltered) foreground, rows of
@@ -191,6 +193,7 @@ impl Foreground {
             roi: Roi::default(),
             count: 0,
             centroid: [0.0; 3],
+            max_depth_m: 0.0,
             dirty: Roi::default(),
             raw_bits: vec![0; width.div_ceil(64) * height],
             near_bits: vec![0; width.div_ceil(64)],
@@ -1134,6 +1137,7 @@ impl Preprocess {
         out.roi = Roi::default();
         out.count = 0;
         out.centroid = [0.0; 3];
+        out.max_depth_m = 0.0;
         if raw.x0 == usize::MAX {
             out.dirty = Roi::default();
             return;
@@ -1204,6 +1208,7 @@ pub(crate) struct Stats {
     roi: Roi,
     sum: [f64; 3],
     count: usize,
+    zmax: f32,
 }
 
 impl Stats {
@@ -1217,6 +1222,7 @@ impl Stats {
             },
             sum: [0.0; 3],
             count: 0,
+            zmax: 0.0,
         }
     }
 
@@ -1226,6 +1232,7 @@ impl Stats {
         self.sum[1] += p[1] as f64;
         self.sum[2] += p[2] as f64;
         self.count += 1;
+        self.zmax = self.zmax.max(p[2]);
         self.roi.x0 = self.roi.x0.min(x);
         self.roi.x1 = self.roi.x1.max(x + 1);
         self.roi.y0 = self.roi.y0.min(y);
@@ -1238,11 +1245,13 @@ impl Stats {
             fg.roi = Roi::default();
             fg.count = 0;
             fg.centroid = [0.0; 3];
+            fg.max_depth_m = 0.0;
             return;
         }
         let n = self.count as f64;
         fg.roi = self.roi;
         fg.count = self.count;
+        fg.max_depth_m = self.zmax;
         fg.centroid = self.sum.map(|v| (v / n) as f32);
     }
 }

@@ -654,8 +654,9 @@ impl Tracker {
         }
         for _ in 0..3 {
             // Too few unreached pixels to make one island of the smallest size (each
-            // covers at most max_depth² / (fx fy)): nothing to look for.
-            let zmax = self.config.preprocess.max_depth_m;
+            // covers at most z² / (fx fy), z the deepest foreground pixel's depth):
+            // nothing to look for.
+            let zmax = self.fg.max_depth_m;
             let unreached = self.fg.count.saturating_sub(self.map.settled) as f32;
             let most = unreached * zmax * zmax * self.proj.inv_fx * self.proj.inv_fy;
             if most * 1.01 < self.config.graph.island_min_area_m2 || unreached == 0.0 {

@@ -365,14 +365,18 @@ fn dijkstra_grid<Q: PixelQueue>(
     queue.push_or_decrease(source as u32, 0.0);
     let offsets = graph.offsets;
     let mut far = 0.0f32;
+    let mut near = f32::INFINITY;
     while let Some(u) = queue.pop() {
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
         let du = map.dist[ui];
         far = far.max(du);
+        near = near.min(du);
         if map.settled % BLOCK == 0 {
             map.block_max[map.settled / BLOCK - 1] = far;
+            map.block_min[map.settled / BLOCK - 1] = near;
+            near = f32::INFINITY;
         }
         let ws = &graph.weights[ui];
         for k in 0..8 {
@@ -422,6 +426,8 @@ pub struct GeodesicMap {
     /// `block_max[b]`: the largest distance among `order[..(b + 1) × BLOCK]` (the
     /// settling order is sorted only up to a bucket), for the first `blocks` blocks.
     block_max: Vec<f32>,
+    /// `block_min[b]`: the smallest distance among `order[b × BLOCK..(b + 1) × BLOCK]`.
+    block_min: Vec<f32>,
     blocks: usize,
 }
 
@@ -438,6 +444,7 @@ impl GeodesicMap {
             settled: 0,
             far: 0.0,
             block_max: vec![0.0; n / BLOCK + 1],
+            block_min: vec![0.0; n / BLOCK + 1],
             blocks: 0,
         }
     }
@@ -446,6 +453,26 @@ impl GeodesicMap {
     pub fn clear(&mut self) {
         self.settled = 0;
         self.blocks = 0;
+    }
+
+    /// A head of [`Self::reached`] that holds every reached pixel nearer than
+    /// `tau` (and some farther ones).
+    pub fn reached_within(&self, tau: f32) -> &[u32] {
+        let blocks = self.blocks.min(self.settled / BLOCK);
+        if blocks == 0 {
+            return self.reached();
+        }
+        // Past the last block holding a distance below τ, only the unfinished
+        // block at the end (not summarised) can hold one.
+        let tail = &self.order[blocks * BLOCK..self.settled];
+        if tail.iter().any(|&u| self.dist[u as usize] < tau) {
+            return self.reached();
+        }
+        let end = self.block_min[..blocks]
+            .iter()
+            .rposition(|&m| m < tau)
+            .map_or(0, |b| (b + 1) * BLOCK);
+        &self.order[..end]
     }
 
     /// A tail of [`Self::reached`], in the same order, that holds every reached
@@ -713,8 +740,15 @@ mod tests {
                         prop_assert!(got.dist[p] < got.dist[u as usize]);
                     }
                 }
-                // The tail worth scanning for pixels beyond τ holds all of them.
+                // The head worth scanning for pixels within τ holds all of them.
                 let r = got.reached();
+                for q in [0.0, 0.1, 0.3, 0.5, 1.0, 1.5] {
+                    let tau = got.max_dist() * q;
+                    let head = got.reached_within(tau);
+                    prop_assert!(r.starts_with(head));
+                    prop_assert!(r[head.len()..].iter().all(|&u| !(got.dist[u as usize] < tau)));
+                }
+                // The tail worth scanning for pixels beyond τ holds all of them.
                 for q in [0.0, 0.25, 0.5, 0.9, 1.0] {
                     let tau = got.max_dist() * q;
                     let tail = got.reached_beyond(tau);

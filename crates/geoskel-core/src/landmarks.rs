@@ -3,7 +3,7 @@
 
 use crate::geodesic::GeodesicMap;
 use crate::graph::{Graph, NO_EDGE};
-use crate::preprocess::Foreground;
+use crate::preprocess::{Foreground, Roi};
 
 /// Most extremity candidates kept per frame (the largest ones win).
 pub const MAX_EXTREMITIES: usize = 16;
@@ -457,7 +457,21 @@ pub fn torso_normals(
     min_points: usize,
 ) -> [Option<[f32; 3]>; 2] {
     let w = fg.width;
-    let roi = fg.roi;
+    // Only the rows holding pixels within the distance: those of the settling
+    // order's head that holds them all (two divisions, not one per pixel).
+    let head = map.reached_within(max_dist_m);
+    let (lo, hi) = head
+        .iter()
+        .fold((u32::MAX, 0u32), |(a, b), &u| (a.min(u), b.max(u)));
+    let roi = if head.is_empty() {
+        Roi::default()
+    } else {
+        Roi {
+            y0: fg.roi.y0.max(lo as usize / w),
+            y1: fg.roi.y1.min(hi as usize / w + 1),
+            ..fg.roi
+        }
+    };
     // Per half: count, sums and sums of products, relative to the centre.
     let mut acc = [[0.0f64; 10]; 2];
     for y in roi.y0..roi.y1 {

@@ -126,6 +126,17 @@ fn join_label(
 }
 
 impl PersonSelect {
+    /// For pixel `i` after labelling: `None` when it is not foreground, else its
+    /// part's index (`None` inside for a speck).
+    #[inline]
+    fn part_of(&self, fg: &Foreground, i: usize) -> Option<Option<u8>> {
+        if !(fg.depth_m[i] > 0.0) {
+            return None;
+        }
+        let s = self.slot[self.parent[self.label[i] as usize] as usize];
+        Some((s != NO_PART).then_some(s))
+    }
+
     /// Buffers for `n` pixels.
     pub fn new(n: usize) -> Self {
         PersonSelect {
@@ -242,14 +253,9 @@ impl PersonSelect {
         for y in roi.y0..roi.y1 {
             for x in roi.x0..roi.x1 {
                 let i = y * w + x;
-                if !(fg.depth_m[i] > 0.0) {
+                let Some(Some(s)) = self.part_of(fg, i) else {
                     continue;
-                }
-                let l = self.label[i];
-                let s = self.slot[self.parent[l as usize] as usize];
-                if s == NO_PART {
-                    continue;
-                }
+                };
                 let part = &mut self.parts[s as usize];
                 let z = fg.depth_m[i] as f64;
                 area[s as usize] += z * z;
@@ -331,15 +337,14 @@ impl PersonSelect {
         for y in roi.y0..roi.y1 {
             for x in roi.x0..roi.x1 {
                 let i = y * w + x;
-                if !(fg.depth_m[i] > 0.0) {
+                let Some(part) = self.part_of(fg, i) else {
                     continue;
-                }
-                let l = self.label[i];
-                let s = self.slot[self.parent[l as usize] as usize];
-                let keep_it = if s == NO_PART {
-                    x >= keep_box.x0 && x < keep_box.x1 && y >= keep_box.y0 && y < keep_box.y1
-                } else {
-                    kept[s as usize]
+                };
+                let keep_it = match part {
+                    None => {
+                        x >= keep_box.x0 && x < keep_box.x1 && y >= keep_box.y0 && y < keep_box.y1
+                    }
+                    Some(s) => kept[s as usize],
                 };
                 if !keep_it {
                     fg.depth_m[i] = 0.0;

@@ -444,54 +444,11 @@ macro_rules! apply_network_512 {
     };
 }
 
-/// `[f(0), f(1), …, f(8)]` written out (and the same for 25).
+/// `[f(k₀), f(k₁), …]` written out, one wire per constant index.
 #[cfg(target_arch = "x86_64")]
-macro_rules! wires9 {
-    ($f:ident) => {
-        [
-            $f(0),
-            $f(1),
-            $f(2),
-            $f(3),
-            $f(4),
-            $f(5),
-            $f(6),
-            $f(7),
-            $f(8),
-        ]
-    };
-}
-
-#[cfg(target_arch = "x86_64")]
-macro_rules! wires25 {
-    ($f:ident) => {
-        [
-            $f(0),
-            $f(1),
-            $f(2),
-            $f(3),
-            $f(4),
-            $f(5),
-            $f(6),
-            $f(7),
-            $f(8),
-            $f(9),
-            $f(10),
-            $f(11),
-            $f(12),
-            $f(13),
-            $f(14),
-            $f(15),
-            $f(16),
-            $f(17),
-            $f(18),
-            $f(19),
-            $f(20),
-            $f(21),
-            $f(22),
-            $f(23),
-            $f(24),
-        ]
+macro_rules! wires {
+    ($f:ident; $($k:literal)*) => {
+        [$($f($k)),*]
     };
 }
 
@@ -500,7 +457,7 @@ macro_rules! wires25 {
 /// windows leave it) go the portable way.
 #[cfg(target_arch = "x86_64")]
 macro_rules! median_avx512 {
-    ($name:ident, $side:literal, $n:literal, $pairs:ident, $wires:ident, $portable:ty) => {
+    ($name:ident, $side:literal, $n:literal, $pairs:ident, $portable:ty, [$($k:literal)*]) => {
         #[target_feature(enable = "avx512bw")]
         unsafe fn $name(src: &[u16], width: usize, height: usize, roi: Roi, out: &mut [u16]) {
             use std::arch::x86_64::*;
@@ -538,7 +495,7 @@ macro_rules! median_avx512 {
                         _mm512_loadu_si512(src.as_ptr().add(at) as *const _)
                     };
                     // (Each wire by its own constant, so that all stay registers.)
-                    let mut v: [__m512i; $n] = $wires!(load);
+                    let mut v: [__m512i; $n] = wires!(load; $($k)*);
                     $pairs!(apply_network_512!(v,));
                     let o = y * width + xs;
                     let mask = (if n == LANES {
@@ -560,9 +517,16 @@ macro_rules! median_avx512 {
 }
 
 #[cfg(target_arch = "x86_64")]
-median_avx512!(median3_avx512, 3, 9, median9_pairs, wires9, Median9);
+median_avx512!(median3_avx512, 3, 9, median9_pairs, Median9, [0 1 2 3 4 5 6 7 8]);
 #[cfg(target_arch = "x86_64")]
-median_avx512!(median5_avx512, 5, 25, median25_pairs, wires25, Median25);
+median_avx512!(
+    median5_avx512,
+    5,
+    25,
+    median25_pairs,
+    Median25,
+    [0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24]
+);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]

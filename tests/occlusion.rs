@@ -154,3 +154,32 @@ fn carried_tips_find_both_fists_of_a_punch() {
     assert!(with.eval.occlusion.frames > 30);
     assert!(a >= 0.7 && a >= b + 0.4, "with {a:.3}, without {b:.3}");
 }
+
+/// Forearms crossed in front of the face, the right one in front (Kinect-class,
+/// the 1.50 m and 1.75 m bodies): the hand behind is cut off its own forearm by the
+/// one in front, and the islands' limb hints join it back to its own arm. Both
+/// hands in at least 95% of the occluded frames with the hints, and at least 20
+/// points fewer without them (the hand joined to the arm in front).
+#[test]
+fn limb_hints_keep_the_hand_behind_crossed_forearms() {
+    for body in [BodyShape::SHORT, BodyShape::AVERAGE] {
+        let scene = Scene::new(CameraProfile::Kinect, body, Motion::ArmsCross);
+        let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
+        let with = geoskel_tests::track_frames(&scene, &rendered, config(true));
+        let mut off = config(true);
+        off.graph.island_limb_hints = false;
+        let without = geoskel_tests::track_frames(&scene, &rendered, off);
+        let (a, b) = (
+            with.eval.occlusion.both_hands_rate(),
+            without.eval.occlusion.both_hands_rate(),
+        );
+        println!(
+            "arms_cross, Kinect, {:.2} m: both hands {:.1}% with limb hints, {:.1}% without",
+            body.height_m,
+            100.0 * a,
+            100.0 * b
+        );
+        assert!(with.eval.occlusion.frames > 80);
+        assert!(a >= 0.95 && a >= b + 0.2, "with {a:.3}, without {b:.3}");
+    }
+}

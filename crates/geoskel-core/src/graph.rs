@@ -53,6 +53,10 @@ pub struct GraphConfig {
     /// 1–3. Default 1: two (crossed forearms joined at both elbows) was measured
     /// and is worse on a hand swept in front of the body (README).
     pub island_attachments: usize,
+    /// An island lying mostly inside one limb's map of the last frame is joined to
+    /// that limb where it can be (within the gap), and to the nearest part
+    /// otherwise ([`crate::islands::Islands::bridge_hinted`]). Default true.
+    pub island_limb_hints: bool,
 }
 
 impl Default for GraphConfig {
@@ -65,6 +69,7 @@ impl Default for GraphConfig {
             island_min_area_m2: 0.003,
             island_slack_m: 0.03,
             island_attachments: 1,
+            island_limb_hints: true,
         }
     }
 }

@@ -72,6 +72,26 @@ impl Islands {
         inv_f: (f32, f32),
         config: &GraphConfig,
     ) -> usize {
+        self.bridge_hinted(graph, fg, map, inv_f, config, [None; 4])
+    }
+
+    /// [`Islands::bridge`] with the limbs' last maps as hints (per pixel, non-zero
+    /// where the limb was; [`crate::occlusion::SegmentMaps`]): an island at least
+    /// half inside one limb's map is joined to the reached pixels inside that map
+    /// and no other limb's, at its nearest gap only (one attachment, no slack line),
+    /// where one lies within the gap; by the rule above otherwise. A forearm
+    /// passing in front of the other one cuts the hand behind off its own forearm;
+    /// the nearest gap in 3D is then to the forearm in front, and the hand would
+    /// come back as the other arm's.
+    pub fn bridge_hinted(
+        &mut self,
+        graph: &mut Graph,
+        fg: &Foreground,
+        map: &GeodesicMap,
+        inv_f: (f32, f32),
+        config: &GraphConfig,
+        hints: [Option<&[u16]>; 4],
+    ) -> usize {
         let (min_area_m2, max_gap_m) = (config.island_min_area_m2, config.island_max_gap_m);
         let (slack_m, attachments) = (config.island_slack_m, config.island_attachments);
         self.added = 0;
@@ -108,9 +128,15 @@ impl Islands {
                     y1: y + 1,
                 };
                 let mut head = 0;
+                let mut inside = [0usize; 4];
                 while head < self.stack.len() {
                     let p = self.stack[head] as usize;
                     head += 1;
+                    for (c, h) in inside.iter_mut().zip(&hints) {
+                        if let Some(h) = h {
+                            *c += (h[p] != 0) as usize;
+                        }
+                    }
                     let z = fg.depth_m[p];
                     area += z * z * pixel_area;
                     zmin = zmin.min(z);
@@ -151,16 +177,21 @@ impl Islands {
                 }
                 let reach = (max_gap_m / (zmin * inv_pitch).max(1e-6)).min(256.0) as usize + 1;
                 let window = bbox.expanded(reach, fg.width, fg.height).intersection(&roi);
-                if !self.join(
-                    graph,
-                    fg,
-                    map,
-                    window,
-                    reach,
-                    max_gap_m,
-                    slack_m,
-                    attachments,
-                ) {
+                // The limb holding most of the island, if it holds half of it.
+                let pixels = self.stack.len();
+                let hint = (0..4)
+                    .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
+                    .max_by_key(|&k| (inside[k], usize::MAX - k))
+                    .filter(|&k| hints[k].is_some());
+                let gaps = (max_gap_m, slack_m, attachments);
+                let mut joined = 0;
+                if let Some(k) = hint {
+                    joined = self.join(graph, fg, map, window, reach, gaps, Some((k, &hints)));
+                }
+                if joined == 0 {
+                    joined = self.join(graph, fg, map, window, reach, gaps, None);
+                }
+                if joined == usize::MAX {
                     return self.added;
                 }
             }
@@ -178,7 +209,11 @@ impl Islands {
     /// (an elbow over its shoulder) comes back along it (crossed forearms at both
     /// elbows with two attachments); a part hanging in front of the body elsewhere
     /// (30 cm before the chest) is not joined there.
-    /// Returns false when the graph's bridges are full.
+    /// With `only` (a limb and every limb's map), the targets are the reached pixels
+    /// inside that limb's map and outside the others', and no bridge is made away
+    /// from the attachments.
+    /// Returns the number of bridges added, `usize::MAX` when the graph's bridges
+    /// are full.
     #[allow(clippy::too_many_arguments)]
     fn join(
         &mut self,
@@ -187,10 +222,9 @@ impl Islands {
         map: &GeodesicMap,
         window: Roi,
         reach: usize,
-        max_gap_m: f32,
-        slack_m: f32,
-        max_attachments: usize,
-    ) -> bool {
+        (max_gap_m, slack_m, max_attachments): (f32, f32, usize),
+        only: Option<(usize, &[Option<&[u16]>; 4])>,
+    ) -> usize {
         let max_attachments = max_attachments.clamp(1, MAX_ANCHORS);
         let w = fg.width;
         self.targets.clear();
@@ -200,14 +234,23 @@ impl Islands {
             self.row_start[y - window.y0] = self.targets.len() as u32;
             for x in window.x0..window.x1 {
                 let q = y * w + x;
-                if fg.is_fg(q) && map.dist[q].is_finite() && graph.weights[q].contains(&NO_EDGE) {
+                if fg.is_fg(q)
+                    && map.dist[q].is_finite()
+                    && graph.weights[q].contains(&NO_EDGE)
+                    && only.is_none_or(|(k, hs)| {
+                        hs.iter().enumerate().all(|(j, h)| match h {
+                            Some(h) => (h[q] != 0) == (j == k),
+                            None => true,
+                        })
+                    })
+                {
                     self.targets.push(q as u32);
                 }
             }
         }
         self.row_start[rows] = self.targets.len() as u32;
         if self.targets.is_empty() {
-            return true;
+            return 0;
         }
         self.pairs.clear();
         let limit2 = max_gap_m * max_gap_m;
@@ -244,7 +287,7 @@ impl Islands {
             }
         }
         if self.pairs.is_empty() {
-            return true;
+            return 0;
         }
         // Nearest first; each pair joins the attachment whose island-side point is
         // within ANCHOR_APART_M of its own (if within `slack_m` of that attachment's
@@ -270,11 +313,12 @@ impl Islands {
                     true
                 }
                 // No attachment left to start: within the slack of the first.
-                None => d <= anchors[0].1 + slack_m,
+                // (A piece of a limb joined back to it: at its cut end only.)
+                None => only.is_none() && d <= anchors[0].1 + slack_m,
             };
             if take {
                 if !graph.add_bridge(a as usize, b as usize, d) {
-                    return false;
+                    return usize::MAX;
                 }
                 self.added += 1;
                 n += 1;
@@ -283,7 +327,7 @@ impl Islands {
                 }
             }
         }
-        true
+        n
     }
 }
 
@@ -373,6 +417,102 @@ mod tests {
         geodesic_grid(&g2, src, &mut heap, &mut map);
         isl.bridge(&mut g2, &fg2, &map, inv, &cfg(0.001));
         assert_eq!(g2.bridges, g.bridges);
+    }
+
+    /// The patch of the first test, 20 cm before the slab, with a hole in the slab
+    /// to its right (columns 21–25) and a limb's map over the patch and the slab
+    /// beyond the hole: joined across the hole (not straight behind, nearer), at
+    /// one place; with that stretch in another limb's map too, or the patch alone
+    /// in the map, as without the hint.
+    #[test]
+    fn a_piece_of_a_limb_is_joined_to_that_limb() {
+        let (w, h) = (60, 40);
+        let mut depth = vec![2000u16; w * h];
+        for y in 10..20 {
+            for x in 10..20 {
+                depth[y * w + x] = 1800;
+            }
+            for x in 21..26 {
+                depth[y * w + x] = 0;
+            }
+        }
+        let mut limb = vec![0u16; w * h];
+        for y in 10..20 {
+            for x in (10..20).chain(26..32) {
+                limb[y * w + x] = 1;
+            }
+        }
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        let mut isl = Islands::new(w, h);
+        let src = 30 * w + 5;
+        let run = |isl: &mut Islands, map: &mut GeodesicMap, heap: &mut RadixHeap, hints| {
+            let (fg, mut g, inv) = scene(&depth, w, h);
+            geodesic_grid(&g, src, heap, map);
+            assert_eq!(fg.count - map.settled, 100);
+            let n = isl.bridge_hinted(&mut g, &fg, map, inv, &cfg(0.001), hints);
+            assert!(n > 0);
+            g.bridges
+        };
+        let plain = run(&mut isl, &mut map, &mut heap, [None; 4]);
+        assert!(plain.iter().all(|b| b.weight < 0.21));
+        let hinted = run(
+            &mut isl,
+            &mut map,
+            &mut heap,
+            [None, Some(&limb[..]), None, None],
+        );
+        assert_ne!(hinted, plain);
+        let on_patch = |i: u32| {
+            let (x, y) = (i as usize % w, i as usize / w);
+            (10..20).contains(&x) && (10..20).contains(&y)
+        };
+        for b in &hinted {
+            let t = if on_patch(b.to) {
+                None
+            } else {
+                Some(b.to as usize)
+            };
+            if let Some(t) = t {
+                assert!(limb[t] != 0 && t % w >= 26, "target ({}, {})", t % w, t / w);
+            }
+            assert!(b.weight > 0.2, "{}", b.weight);
+        }
+        // One attachment: every island-side pixel within 15 cm of the nearest.
+        let ends: Vec<[f32; 3]> = {
+            let (fg, _, _) = scene(&depth, w, h);
+            hinted
+                .iter()
+                .filter(|b| on_patch(b.to))
+                .map(|b| fg.points[b.to as usize])
+                .collect()
+        };
+        for p in &ends {
+            let d = ((p[0] - ends[0][0]).powi(2) + (p[1] - ends[0][1]).powi(2)).sqrt();
+            assert!(d < ANCHOR_APART_M * 2.0, "{d}");
+        }
+        // The stretch claimed by another limb too: no target, the plain rule.
+        let shared = run(
+            &mut isl,
+            &mut map,
+            &mut heap,
+            [Some(&limb[..]), Some(&limb[..]), None, None],
+        );
+        assert_eq!(shared, plain);
+        // Only the island in the map: the plain rule.
+        let mut own = vec![0u16; w * h];
+        for y in 10..20 {
+            for x in 10..20 {
+                own[y * w + x] = 1;
+            }
+        }
+        let alone = run(
+            &mut isl,
+            &mut map,
+            &mut heap,
+            [None, None, Some(&own[..]), None],
+        );
+        assert_eq!(alone, plain);
     }
 
     /// A bar 15–17 cm in front of a surface that comes nearest it at both ends

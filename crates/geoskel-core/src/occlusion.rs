@@ -353,6 +353,21 @@ impl SegmentMaps {
                 }
             }
         }
+        // The tip's shortest path down to τ belongs to the limb as well, also where
+        // it crosses a bridge (a hand cut off its forearm by the other one, joined
+        // back to its own): so the next frame joins that piece back to it again.
+        let mut p = tip as usize;
+        loop {
+            let q = geo.parent[p] as usize;
+            if q == p || !(geo.dist[q] > tau) {
+                break;
+            }
+            if m.values[q] == 0 {
+                m.values[q] = value(geo.dist[q]);
+                bounds.add(q % w, q / w);
+            }
+            p = q;
+        }
         m.bbox = bounds.roi();
         m.valid = true;
     }
@@ -1097,6 +1112,65 @@ mod tests {
             m.valid = true;
         }
         (fg, g, maps, proj)
+    }
+
+    /// A row of pixels at 2 m broken by a 3-pixel hole that a bridge spans, and a
+    /// pixel hanging below the left part: the map built from the right end holds
+    /// its own part and the tip's path beyond τ across the bridge, not the pixel
+    /// off the path nor anything within τ.
+    #[test]
+    fn a_map_holds_its_tips_path_across_a_bridge() {
+        use crate::geodesic::{geodesic_grid, RadixHeap};
+        use crate::graph::{build_graph, GraphConfig};
+        let (w, h) = (24usize, 4usize);
+        let k = crate::camera::Intrinsics {
+            width: w as u32,
+            height: h as u32,
+            fx: 300.0,
+            fy: 300.0,
+            cx: 11.5,
+            cy: 1.5,
+            depth_unit_m: 0.001,
+            fps: 30.0,
+        };
+        let proj = k.projection();
+        let mut fg = Foreground::new(w, h);
+        let on = |x: usize, y: usize| {
+            y == 1 && (1..11).contains(&x) || y == 1 && (14..21).contains(&x) || (x, y) == (6, 2)
+        };
+        for y in 0..h {
+            for x in 0..w {
+                if on(x, y) {
+                    let i = y * w + x;
+                    fg.depth_m[i] = 2.0;
+                    fg.points[i] = proj.camera_from_pixel(x as f32, y as f32, 2.0);
+                    fg.count += 1;
+                }
+            }
+        }
+        fg.roi = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let mut g = Graph::new(w, h);
+        build_graph(&GraphConfig::default(), &fg, 1.0 / 300.0, &mut g);
+        assert!(g.add_bridge(w + 10, w + 14, 0.03));
+        let mut heap = RadixHeap::new(w * h);
+        let mut geo = GeodesicMap::new(w * h);
+        geodesic_grid(&g, w + 1, &mut heap, &mut geo);
+        let tau = geo.dist[w + 4];
+        let mut maps = SegmentMaps::new(w, h);
+        maps.build(0, &g, &geo, (w + 20) as u32, tau);
+        let m = &maps.maps[0];
+        for x in 0..w {
+            let inside = m.values[w + x] != 0;
+            let want = on(x, 1) && geo.dist[w + x] > tau;
+            assert_eq!(inside, want, "column {x}");
+        }
+        assert!(geo.dist[2 * w + 6] > tau && m.values[2 * w + 6] == 0);
+        assert_eq!((m.bbox.x0, m.bbox.x1), (5, 21));
     }
 
     #[test]

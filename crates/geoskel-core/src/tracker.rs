@@ -663,12 +663,19 @@ impl Tracker {
                 return;
             }
             let inv = (self.proj.inv_fx, self.proj.inv_fy);
-            let n = self.islands.bridge(
+            // The limbs' maps of the last frame: a piece of a limb comes back to
+            // its own limb.
+            let hints: [Option<&[u16]>; 4] = std::array::from_fn(|k| {
+                let m = &self.maps.maps[k];
+                (self.config.graph.island_limb_hints && m.valid).then_some(&m.values[..])
+            });
+            let n = self.islands.bridge_hinted(
                 &mut self.graph,
                 &self.fg,
                 &self.map,
                 inv,
                 &self.config.graph,
+                hints,
             );
             if n == 0 {
                 return;

@@ -217,14 +217,20 @@ impl Motion {
                 p.arms[0] = arm(50.0, 10.0, 10.0, [0.0, 0.0, 1.0]);
             }
             Motion::ArmsCross => {
+                // The forearms cross in front of the face, the right one in front:
+                // its elbow bends 25° less, which keeps the two arms' centre lines
+                // at least 10 cm apart (mirror-image arms would pass through each
+                // other at the wrists).
                 let s = cyc(3.0);
-                let a = arm(
-                    60.0 - 55.0 * s,
-                    60.0 + 20.0 * s,
-                    20.0 + 85.0 * s,
-                    [-1.0, 0.6, 1.0],
-                );
-                p.arms = [a, a];
+                let a = |straighter: f32| {
+                    arm(
+                        60.0 - 55.0 * s,
+                        60.0 + 20.0 * s,
+                        20.0 - straighter + 85.0 * s,
+                        [-1.0, 0.6, 1.0],
+                    )
+                };
+                p.arms = [a(0.0), a(25.0)];
             }
             Motion::Punch => {
                 let guard = arm(15.0, 55.0, 115.0, [-0.3, 1.0, 0.6]);

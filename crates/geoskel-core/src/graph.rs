@@ -57,6 +57,10 @@ pub struct GraphConfig {
     /// that limb where it can be (within the gap), and to the nearest part
     /// otherwise ([`crate::islands::Islands::bridge_hinted`]). Default true.
     pub island_limb_hints: bool,
+    /// Smallest island joined when it lies at least half inside a limb's map of the
+    /// last frame (a piece of a known limb, such as a small fist seen end-on at 10
+    /// fps, rather than a speck), m² of surface as seen. Default 0.001.
+    pub island_limb_min_area_m2: f32,
 }
 
 impl Default for GraphConfig {
@@ -70,6 +74,7 @@ impl Default for GraphConfig {
             island_slack_m: 0.03,
             island_attachments: 1,
             island_limb_hints: true,
+            island_limb_min_area_m2: 0.001,
         }
     }
 }

@@ -79,7 +79,8 @@ impl Islands {
     /// where the limb was; [`crate::occlusion::SegmentMaps`]): an island at least
     /// half inside one limb's map is joined to the reached pixels inside that map
     /// and no other limb's, at its nearest gap only (one attachment, no slack line),
-    /// where one lies within the gap; by the rule above otherwise. A forearm
+    /// where one lies within the gap; by the rule above otherwise. Such an island
+    /// is joined from `config.island_limb_min_area_m2` up. A forearm
     /// passing in front of the other one cuts the hand behind off its own forearm;
     /// the nearest gap in 3D is then to the forearm in front, and the hand would
     /// come back as the other arm's.
@@ -172,13 +173,20 @@ impl Islands {
                         self.border.push(p as u32);
                     }
                 }
-                if area < min_area_m2 || self.border.is_empty() {
+                let pixels = self.stack.len();
+                let in_limb = (0..4).any(|k| 2 * inside[k] >= pixels && inside[k] > 0);
+                // (A piece of a limb known from the last frame may be smaller.)
+                let least = if in_limb {
+                    config.island_limb_min_area_m2
+                } else {
+                    min_area_m2
+                };
+                if area < least || self.border.is_empty() {
                     continue;
                 }
                 let reach = (max_gap_m / (zmin * inv_pitch).max(1e-6)).min(256.0) as usize + 1;
                 let window = bbox.expanded(reach, fg.width, fg.height).intersection(&roi);
                 // The limb holding most of the island, if it holds half of it.
-                let pixels = self.stack.len();
                 let hint = (0..4)
                     .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
                     .max_by_key(|&k| (inside[k], usize::MAX - k))
@@ -579,11 +587,14 @@ mod tests {
             fps: 30.0,
         };
         type Set = fn(&mut GraphConfig);
-        let cases: [(&str, Set); 5] = [
+        let cases: [(&str, Set); 6] = [
             ("graph.island_max_gap_m", |g| g.island_max_gap_m = f32::NAN),
             ("graph.island_max_gap_m", |g| g.island_max_gap_m = -0.1),
             ("graph.island_min_area_m2", |g| {
                 g.island_min_area_m2 = f32::INFINITY
+            }),
+            ("graph.island_limb_min_area_m2", |g| {
+                g.island_limb_min_area_m2 = f32::NAN
             }),
             ("graph.island_slack_m", |g| g.island_slack_m = -1.0),
             ("graph.island_attachments", |g| g.island_attachments = 0),

@@ -659,7 +659,13 @@ impl Tracker {
             let zmax = self.fg.max_depth_m;
             let unreached = self.fg.count.saturating_sub(self.map.settled) as f32;
             let most = unreached * zmax * zmax * self.proj.inv_fx * self.proj.inv_fy;
-            if most * 1.01 < self.config.graph.island_min_area_m2 || unreached == 0.0 {
+            let g = &self.config.graph;
+            let least = if g.island_limb_hints {
+                g.island_min_area_m2.min(g.island_limb_min_area_m2)
+            } else {
+                g.island_min_area_m2
+            };
+            if most * 1.01 < least || unreached == 0.0 {
                 return;
             }
             let inv = (self.proj.inv_fx, self.proj.inv_fy);
@@ -1649,6 +1655,10 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     pos("calibration.tau_max_m", c.calibration.tau_max_m)?;
     non_neg("graph.island_max_gap_m", c.graph.island_max_gap_m)?;
     non_neg("graph.island_min_area_m2", c.graph.island_min_area_m2)?;
+    non_neg(
+        "graph.island_limb_min_area_m2",
+        c.graph.island_limb_min_area_m2,
+    )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
     if !(1..=crate::islands::MAX_ANCHORS).contains(&c.graph.island_attachments) {
         return Err(Error::Config {

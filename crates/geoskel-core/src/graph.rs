@@ -61,6 +61,16 @@ pub struct GraphConfig {
     /// last frame (a piece of a known limb, such as a small fist seen end-on at 10
     /// fps, rather than a speck), m² of surface as seen. Default 0.001.
     pub island_limb_min_area_m2: f32,
+    /// Such an island, when elongated (its main axis holds 70% of its points'
+    /// spread: a hand and wrist cut off the forearm by the other forearm), is
+    /// joined to the target that minimises the 3D gap plus this × the target's
+    /// distance from the island's axis (its forearm goes on along it; the forearm
+    /// that cut it crosses it), and not to a target more than
+    /// `island_limb_front_margin_m` in front of it. 0 turns the rule off.
+    /// Default 2.
+    pub island_limb_axis_weight: f32,
+    /// See `island_limb_axis_weight`, metres. Default 0.03.
+    pub island_limb_front_margin_m: f32,
 }
 
 impl Default for GraphConfig {
@@ -75,6 +85,8 @@ impl Default for GraphConfig {
             island_attachments: 1,
             island_limb_hints: true,
             island_limb_min_area_m2: 0.001,
+            island_limb_axis_weight: 2.0,
+            island_limb_front_margin_m: 0.03,
         }
     }
 }

@@ -38,6 +38,19 @@ pub struct Islands {
     pairs: Vec<(u32, u32, f32)>,
     /// Bridges added by the last call.
     pub added: usize,
+    /// The join rule of the island being joined as a limb's piece, if elongated.
+    axis: Option<PieceAxis>,
+}
+
+/// An elongated island joined back to its limb: its centroid and main axis, how
+/// much a target's distance from that line counts against it, and how far in front
+/// of the island a target may lie (see [`GraphConfig::island_limb_axis_weight`]).
+#[derive(Debug, Clone, Copy)]
+struct PieceAxis {
+    centre: [f32; 3],
+    dir: [f32; 3],
+    weight: f32,
+    front_m: f32,
 }
 
 impl Islands {
@@ -53,6 +66,7 @@ impl Islands {
             pairs: Vec::with_capacity(n),
             row_start: vec![0; height + 1],
             added: 0,
+            axis: None,
         }
     }
 
@@ -130,6 +144,8 @@ impl Islands {
                 };
                 let mut head = 0;
                 let mut inside = [0usize; 4];
+                let mut m1 = [0.0f64; 3];
+                let mut m2 = [0.0f64; 6];
                 while head < self.stack.len() {
                     let p = self.stack[head] as usize;
                     head += 1;
@@ -139,6 +155,19 @@ impl Islands {
                         }
                     }
                     let z = fg.depth_m[p];
+                    {
+                        let q = fg.points[p];
+                        let q = [q[0] as f64, q[1] as f64, q[2] as f64];
+                        for i in 0..3 {
+                            m1[i] += q[i];
+                        }
+                        m2[0] += q[0] * q[0];
+                        m2[1] += q[0] * q[1];
+                        m2[2] += q[0] * q[2];
+                        m2[3] += q[1] * q[1];
+                        m2[4] += q[1] * q[2];
+                        m2[5] += q[2] * q[2];
+                    }
                     area += z * z * pixel_area;
                     zmin = zmin.min(z);
                     let (px, py) = (p % w, p / w);
@@ -194,7 +223,18 @@ impl Islands {
                 let gaps = (max_gap_m, slack_m, attachments);
                 let mut joined = 0;
                 if let Some(k) = hint {
+                    let weight = config.island_limb_axis_weight;
+                    self.axis = (weight > 0.0)
+                        .then(|| island_axis(&m1, &m2, pixels))
+                        .flatten()
+                        .map(|(centre, dir)| PieceAxis {
+                            centre,
+                            dir,
+                            weight,
+                            front_m: config.island_limb_front_margin_m,
+                        });
                     joined = self.join(graph, fg, map, window, reach, gaps, Some((k, &hints)));
+                    self.axis = None;
                 }
                 if joined == 0 {
                     joined = self.join(graph, fg, map, window, reach, gaps, None);
@@ -234,6 +274,7 @@ impl Islands {
         only: Option<(usize, &[Option<&[u16]>; 4])>,
     ) -> usize {
         let max_attachments = max_attachments.clamp(1, MAX_ANCHORS);
+        let axis = self.axis;
         let w = fg.width;
         self.targets.clear();
         // Targets in row order, with where each row of the window starts.
@@ -284,7 +325,30 @@ impl Islands {
                     }
                     let pb = fg.points[b as usize];
                     let d = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
-                    let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let mut d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if let Some(ax) = axis {
+                        // A limb's piece: not to what lies in front of it (the
+                        // forearm that cut it off), and the farther from its own
+                        // axis, the less (its forearm goes on along it).
+                        if d2 > limit2 || pb[2] < pa[2] - ax.front_m {
+                            continue;
+                        }
+                        let e = [
+                            pb[0] - ax.centre[0],
+                            pb[1] - ax.centre[1],
+                            pb[2] - ax.centre[2],
+                        ];
+                        let u = ax.dir;
+                        let t = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
+                        let off = [e[0] - t * u[0], e[1] - t * u[1], e[2] - t * u[2]];
+                        let perp = (off[0] * off[0] + off[1] * off[1] + off[2] * off[2]).sqrt();
+                        let cost = d2.sqrt() + ax.weight * perp;
+                        d2 = cost * cost;
+                        if best.0 == u32::MAX || d2 < best.1 {
+                            best = (b, d2);
+                        }
+                        continue;
+                    }
                     if d2 < best.1 {
                         best = (b, d2);
                     }
@@ -325,6 +389,15 @@ impl Islands {
                 None => only.is_none() && d <= anchors[0].1 + slack_m,
             };
             if take {
+                // (Under a piece's axis rule the pairs are ranked by their cost;
+                // the bridge weighs the 3D gap.)
+                let d = if axis.is_some() {
+                    let (p, q) = (fg.points[a as usize], fg.points[b as usize]);
+                    let e = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+                } else {
+                    d
+                };
                 if !graph.add_bridge(a as usize, b as usize, d) {
                     return usize::MAX;
                 }
@@ -337,6 +410,53 @@ impl Islands {
         }
         n
     }
+}
+
+/// The centroid and main axis of an island's points from their moments, when the
+/// axis holds most of the spread (an elongated piece).
+fn island_axis(m1: &[f64; 3], m2: &[f64; 6], n: usize) -> Option<([f32; 3], [f32; 3])> {
+    let n = n as f64;
+    let c = [m1[0] / n, m1[1] / n, m1[2] / n];
+    let cov = [
+        [
+            m2[0] / n - c[0] * c[0],
+            m2[1] / n - c[0] * c[1],
+            m2[2] / n - c[0] * c[2],
+        ],
+        [
+            m2[1] / n - c[0] * c[1],
+            m2[3] / n - c[1] * c[1],
+            m2[4] / n - c[1] * c[2],
+        ],
+        [
+            m2[2] / n - c[0] * c[2],
+            m2[4] / n - c[1] * c[2],
+            m2[5] / n - c[2] * c[2],
+        ],
+    ];
+    let mut u = [1.0f64, 0.7, 0.3];
+    for _ in 0..30 {
+        let v = [
+            cov[0][0] * u[0] + cov[0][1] * u[1] + cov[0][2] * u[2],
+            cov[1][0] * u[0] + cov[1][1] * u[1] + cov[1][2] * u[2],
+            cov[2][0] * u[0] + cov[2][1] * u[1] + cov[2][2] * u[2],
+        ];
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if !(l > 0.0) {
+            return None;
+        }
+        u = [v[0] / l, v[1] / l, v[2] / l];
+    }
+    let lam = (0..3)
+        .map(|i| (0..3).map(|j| u[i] * cov[i][j] * u[j]).sum::<f64>())
+        .sum::<f64>();
+    let tr = cov[0][0] + cov[1][1] + cov[2][2];
+    (lam > 0.7 * tr).then(|| {
+        (
+            [c[0] as f32, c[1] as f32, c[2] as f32],
+            [u[0] as f32, u[1] as f32, u[2] as f32],
+        )
+    })
 }
 
 /// Most bridges one island gets.
@@ -523,6 +643,69 @@ mod tests {
         assert_eq!(alone, plain);
     }
 
+    /// A forearm's piece cut off by a gap of 5 pixels (9 cm) from the rest of its
+    /// bar, with a block of the body 4 pixels (7 cm) beside it, all at 1.8 m and all
+    /// in the limb's map: the axis rule joins the piece across the gap, along its
+    /// axis; without it the piece goes to the nearer block.
+    #[test]
+    fn a_limbs_piece_goes_on_along_its_axis() {
+        let (w, h) = (60, 40);
+        let mut depth = vec![0u16; w * h];
+        let mut set = |x0: usize, x1: usize, y0: usize, y1: usize, z: u16, d: &mut Vec<u16>| {
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    d[y * w + x] = z;
+                }
+            }
+        };
+        set(40, 58, 1, 39, 1800, &mut depth); // the body
+        set(30, 40, 18, 22, 1800, &mut depth); // the forearm on it
+        set(5, 25, 18, 22, 1800, &mut depth); // the piece cut off
+        set(10, 20, 8, 14, 1800, &mut depth); // a block of the body beside it ...
+        set(20, 40, 8, 10, 1800, &mut depth); // ... joined to the body
+        let limb = vec![1u16; w * h];
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        let mut isl = Islands::new(w, h);
+        let src = 20 * w + 50;
+        let run = |depth: &[u16],
+                   c: &GraphConfig,
+                   isl: &mut Islands,
+                   map: &mut GeodesicMap,
+                   heap: &mut RadixHeap| {
+            let (fg, mut g, inv) = scene(depth, w, h);
+            geodesic_grid(&g, src, heap, map);
+            assert_eq!(fg.count - map.settled, 80, "the piece is an island");
+            let hints = [Some(&limb[..]), None, None, None];
+            assert!(isl.bridge_hinted(&mut g, &fg, map, inv, c, hints) > 0);
+            // Where the bridges land, off the piece.
+            let mut to: Vec<(usize, usize)> = g
+                .bridges
+                .iter()
+                .map(|b| (b.to as usize % w, b.to as usize / w))
+                .filter(|&(x, y)| !((5..25).contains(&x) && (18..22).contains(&y)))
+                .collect();
+            to.sort_unstable();
+            to
+        };
+        let c = GraphConfig {
+            island_slack_m: 0.005,
+            ..cfg(0.001)
+        };
+        let along = run(&depth, &c, &mut isl, &mut map, &mut heap);
+        assert!(!along.is_empty());
+        assert!(
+            along.iter().all(|&(x, y)| x == 30 && (18..22).contains(&y)),
+            "{along:?}"
+        );
+        let off = GraphConfig {
+            island_limb_axis_weight: 0.0,
+            ..c.clone()
+        };
+        let beside = run(&depth, &off, &mut isl, &mut map, &mut heap);
+        assert!(beside.iter().all(|&(_, y)| y == 13), "{beside:?}");
+    }
+
     /// A bar 15–17 cm in front of a surface that comes nearest it at both ends
     /// (crossed forearms before the shoulders): one attachment joins it at its
     /// nearer end only, two at both.
@@ -587,7 +770,7 @@ mod tests {
             fps: 30.0,
         };
         type Set = fn(&mut GraphConfig);
-        let cases: [(&str, Set); 6] = [
+        let cases: [(&str, Set); 8] = [
             ("graph.island_max_gap_m", |g| g.island_max_gap_m = f32::NAN),
             ("graph.island_max_gap_m", |g| g.island_max_gap_m = -0.1),
             ("graph.island_min_area_m2", |g| {
@@ -595,6 +778,12 @@ mod tests {
             }),
             ("graph.island_limb_min_area_m2", |g| {
                 g.island_limb_min_area_m2 = f32::NAN
+            }),
+            ("graph.island_limb_axis_weight", |g| {
+                g.island_limb_axis_weight = -1.0
+            }),
+            ("graph.island_limb_front_margin_m", |g| {
+                g.island_limb_front_margin_m = f32::NAN
             }),
             ("graph.island_slack_m", |g| g.island_slack_m = -1.0),
             ("graph.island_attachments", |g| g.island_attachments = 0),

@@ -1659,6 +1659,14 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
         "graph.island_limb_min_area_m2",
         c.graph.island_limb_min_area_m2,
     )?;
+    non_neg(
+        "graph.island_limb_axis_weight",
+        c.graph.island_limb_axis_weight,
+    )?;
+    non_neg(
+        "graph.island_limb_front_margin_m",
+        c.graph.island_limb_front_margin_m,
+    )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
     if !(1..=crate::islands::MAX_ANCHORS).contains(&c.graph.island_attachments) {
         return Err(Error::Config {

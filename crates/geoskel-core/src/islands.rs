@@ -144,6 +144,7 @@ impl Islands {
                 };
                 let mut head = 0;
                 let mut inside = [0usize; 4];
+                let hinting = hints.iter().any(|h| h.is_some());
                 let mut m1 = [0.0f64; 3];
                 let mut m2 = [0.0f64; 6];
                 while head < self.stack.len() {
@@ -155,7 +156,7 @@ impl Islands {
                         }
                     }
                     let z = fg.depth_m[p];
-                    {
+                    if hinting {
                         let q = fg.points[p];
                         let q = [q[0] as f64, q[1] as f64, q[2] as f64];
                         for i in 0..3 {
@@ -202,10 +203,13 @@ impl Islands {
                         self.border.push(p as u32);
                     }
                 }
+                // The limb holding most of the island, if it holds half of it (a
+                // piece of a limb known from the last frame may be smaller).
                 let pixels = self.stack.len();
-                let in_limb = (0..4).any(|k| 2 * inside[k] >= pixels && inside[k] > 0);
-                // (A piece of a limb known from the last frame may be smaller.)
-                let least = if in_limb {
+                let hint = (0..4)
+                    .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
+                    .max_by_key(|&k| (inside[k], usize::MAX - k));
+                let least = if hint.is_some() {
                     config.island_limb_min_area_m2
                 } else {
                     min_area_m2
@@ -215,11 +219,6 @@ impl Islands {
                 }
                 let reach = (max_gap_m / (zmin * inv_pitch).max(1e-6)).min(256.0) as usize + 1;
                 let window = bbox.expanded(reach, fg.width, fg.height).intersection(&roi);
-                // The limb holding most of the island, if it holds half of it.
-                let hint = (0..4)
-                    .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
-                    .max_by_key(|&k| (inside[k], usize::MAX - k))
-                    .filter(|&k| hints[k].is_some());
                 let gaps = (max_gap_m, slack_m, attachments);
                 let mut joined = 0;
                 if let Some(k) = hint {

@@ -18,6 +18,7 @@
 
 use crate::geodesic::GeodesicMap;
 use crate::graph::{Graph, GraphConfig, NO_BRIDGE, NO_EDGE};
+use crate::moments::{self, Moments};
 use crate::preprocess::{Foreground, Roi};
 
 /// Reusable buffers of [`Islands::bridge`], sized for one image.
@@ -145,8 +146,7 @@ impl Islands {
                 let mut head = 0;
                 let mut inside = [0usize; 4];
                 let hinting = hints.iter().any(|h| h.is_some());
-                let mut m1 = [0.0f64; 3];
-                let mut m2 = [0.0f64; 6];
+                let mut moments = Moments::default();
                 while head < self.stack.len() {
                     let p = self.stack[head] as usize;
                     head += 1;
@@ -158,16 +158,7 @@ impl Islands {
                     let z = fg.depth_m[p];
                     if hinting {
                         let q = fg.points[p];
-                        let q = [q[0] as f64, q[1] as f64, q[2] as f64];
-                        for i in 0..3 {
-                            m1[i] += q[i];
-                        }
-                        m2[0] += q[0] * q[0];
-                        m2[1] += q[0] * q[1];
-                        m2[2] += q[0] * q[2];
-                        m2[3] += q[1] * q[1];
-                        m2[4] += q[1] * q[2];
-                        m2[5] += q[2] * q[2];
+                        moments.add([q[0] as f64, q[1] as f64, q[2] as f64]);
                     }
                     area += z * z * pixel_area;
                     zmin = zmin.min(z);
@@ -223,15 +214,14 @@ impl Islands {
                 let mut joined = 0;
                 if let Some(k) = hint {
                     let weight = config.island_limb_axis_weight;
-                    self.axis = (weight > 0.0)
-                        .then(|| island_axis(&m1, &m2, pixels))
-                        .flatten()
-                        .map(|(centre, dir)| PieceAxis {
+                    self.axis = (weight > 0.0).then(|| island_axis(&moments)).flatten().map(
+                        |(centre, dir)| PieceAxis {
                             centre,
                             dir,
                             weight,
                             front_m: config.island_limb_front_margin_m,
-                        });
+                        },
+                    );
                     joined = self.join(graph, fg, map, window, reach, gaps, Some((k, &hints)));
                     self.axis = None;
                 }
@@ -413,44 +403,11 @@ impl Islands {
 
 /// The centroid and main axis of an island's points from their moments, when the
 /// axis holds most of the spread (an elongated piece).
-fn island_axis(m1: &[f64; 3], m2: &[f64; 6], n: usize) -> Option<([f32; 3], [f32; 3])> {
-    let n = n as f64;
-    let c = [m1[0] / n, m1[1] / n, m1[2] / n];
-    let cov = [
-        [
-            m2[0] / n - c[0] * c[0],
-            m2[1] / n - c[0] * c[1],
-            m2[2] / n - c[0] * c[2],
-        ],
-        [
-            m2[1] / n - c[0] * c[1],
-            m2[3] / n - c[1] * c[1],
-            m2[4] / n - c[1] * c[2],
-        ],
-        [
-            m2[2] / n - c[0] * c[2],
-            m2[4] / n - c[1] * c[2],
-            m2[5] / n - c[2] * c[2],
-        ],
-    ];
-    let mut u = [1.0f64, 0.7, 0.3];
-    for _ in 0..30 {
-        let v = [
-            cov[0][0] * u[0] + cov[0][1] * u[1] + cov[0][2] * u[2],
-            cov[1][0] * u[0] + cov[1][1] * u[1] + cov[1][2] * u[2],
-            cov[2][0] * u[0] + cov[2][1] * u[1] + cov[2][2] * u[2],
-        ];
-        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        if !(l > 0.0) {
-            return None;
-        }
-        u = [v[0] / l, v[1] / l, v[2] / l];
-    }
-    let lam = (0..3)
-        .map(|i| (0..3).map(|j| u[i] * cov[i][j] * u[j]).sum::<f64>())
-        .sum::<f64>();
-    let tr = cov[0][0] + cov[1][1] + cov[2][2];
-    (lam > 0.7 * tr).then(|| {
+fn island_axis(m: &Moments) -> Option<([f32; 3], [f32; 3])> {
+    let cov = m.covariance();
+    let u = moments::principal_axis(&cov, [1.0, 0.7, 0.3])?;
+    let c = m.mean();
+    (moments::variance_along(&cov, u) > 0.7 * moments::total_variance(&cov)).then(|| {
         (
             [c[0] as f32, c[1] as f32, c[2] as f32],
             [u[0] as f32, u[1] as f32, u[2] as f32],

@@ -3,6 +3,7 @@
 
 use crate::geodesic::GeodesicMap;
 use crate::graph::{Graph, NO_EDGE};
+use crate::moments::Moments;
 use crate::preprocess::{Foreground, Roi};
 
 /// Most extremity candidates kept per frame (the largest ones win).
@@ -473,7 +474,7 @@ pub fn torso_normals(
         }
     };
     // Per half: count, sums and sums of products, relative to the centre.
-    let mut acc = [[0.0f64; 10]; 2];
+    let mut acc = [Moments::default(); 2];
     for y in roi.y0..roi.y1 {
         let row = y * w;
         for x in roi.x0..roi.x1 {
@@ -488,37 +489,15 @@ pub fn torso_normals(
                 (p[1] - center[1]) as f64,
                 (p[2] - center[2]) as f64,
             ];
-            let a = &mut acc[usize::from(v[1] > 0.0)];
-            a[0] += 1.0;
-            a[1] += v[0];
-            a[2] += v[1];
-            a[3] += v[2];
-            a[4] += v[0] * v[0];
-            a[5] += v[0] * v[1];
-            a[6] += v[0] * v[2];
-            a[7] += v[1] * v[1];
-            a[8] += v[1] * v[2];
-            a[9] += v[2] * v[2];
+            acc[usize::from(v[1] > 0.0)].add(v);
         }
     }
     acc.map(|a| {
-        let n = a[0];
-        if n < min_points.max(3) as f64 {
+        if a.n < min_points.max(3) as f64 {
             return None;
         }
-        let m = [a[1] / n, a[2] / n, a[3] / n];
-        let c = |s: f64, i: usize, k: usize| s / n - m[i] * m[k];
-        let cov = nalgebra::Matrix3::new(
-            c(a[4], 0, 0),
-            c(a[5], 0, 1),
-            c(a[6], 0, 2),
-            c(a[5], 0, 1),
-            c(a[7], 1, 1),
-            c(a[8], 1, 2),
-            c(a[6], 0, 2),
-            c(a[8], 1, 2),
-            c(a[9], 2, 2),
-        );
+        let c = a.covariance();
+        let cov = nalgebra::Matrix3::from_fn(|r, k| c[r][k]);
         let e = nalgebra::SymmetricEigen::new(cov);
         let (mut k, mut best) = (0, f64::INFINITY);
         for i in 0..3 {

@@ -40,6 +40,7 @@ pub mod graph;
 pub mod ik;
 pub mod islands;
 pub mod landmarks;
+pub mod moments;
 pub mod occlusion;
 pub mod person;
 pub mod pose;

@@ -14,6 +14,7 @@
 use crate::flow::{Flow, FlowConfig};
 use crate::geodesic::GeodesicMap;
 use crate::graph::{Graph, NO_EDGE};
+use crate::moments;
 use crate::preprocess::{Foreground, Roi};
 use crate::tracker::Intensity;
 
@@ -698,18 +699,9 @@ impl SegmentMaps {
             }
         }
         // Principal axis by power iteration, oriented toward growing values.
-        let mut a = [1.0f64, 1.0, 1.0];
-        for _ in 0..30 {
-            let mut na = [0.0; 3];
-            for r in 0..3 {
-                na[r] = cov[r][0] * a[0] + cov[r][1] * a[1] + cov[r][2] * a[2];
-            }
-            let l = (na[0] * na[0] + na[1] * na[1] + na[2] * na[2]).sqrt();
-            if !(l > 0.0) {
-                return 0;
-            }
-            a = [na[0] / l, na[1] / l, na[2] / l];
-        }
+        let Some(mut a) = moments::principal_axis(&cov, [1.0, 1.0, 1.0]) else {
+            return 0;
+        };
         if a[0] * corr[0] + a[1] * corr[1] + a[2] * corr[2] < 0.0 {
             a = [-a[0], -a[1], -a[2]];
         }

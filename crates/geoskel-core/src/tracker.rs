@@ -13,8 +13,8 @@ use crate::geodesic::{geodesic_fast, BucketQueue, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
-    assign_labels, find_extremities, section_centroid, walk_to, ComponentScratch, Extremities,
-    LabelTracks, LandmarkConfig,
+    assign_labels, find_extremities, section_centroid, walk_to, within_reach, ComponentScratch,
+    Extremities, LabelTracks, LandmarkConfig,
 };
 use crate::occlusion::{gray_into, FlowSource, OcclusionConfig, SegmentMaps};
 use crate::pose::{joint, Landmark, Pose, TrackState, MAX_DOFS, PRIMARY};
@@ -1063,12 +1063,20 @@ impl Tracker {
                 if band > 0 {
                     for k in 0..4 {
                         if lost[k] && lab[k + 1].is_none() && self.maps.maps[k].valid {
-                            // Within the limb's reach, and not on another label's
-                            // region (a map carried onto the head).
+                            // Within the limb's reach (a hand's not at a shoulder;
+                            // the head's exclusion is for regions found, a hand's
+                            // map carried before the face is its own: arms crossed
+                            // up there, ToF 1.75 m arms_cross 51.5 vs 42.4% with
+                            // it), and not on another label's region (a map carried
+                            // onto the head).
                             let ok = |p: [f32; 3]| {
-                                let reach = self.tracks.reach[k + 1]
-                                    .map(|(a, r)| norm(sub(p, a)) <= r)
-                                    .unwrap_or(true);
+                                let reach = within_reach(
+                                    &self.config.landmarks,
+                                    &self.tracks,
+                                    k + 1,
+                                    p,
+                                    None,
+                                );
                                 let apart = (0..5).all(|j| match lab[j] {
                                     Some(d) => norm(sub(self.ext.items[d].pos, p)) >= 0.1,
                                     None => true,
@@ -1668,6 +1676,10 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
         c.graph.island_limb_front_margin_m,
     )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
+    non_neg(
+        "landmarks.hand_front_of_other_shoulder_m",
+        c.landmarks.hand_front_of_other_shoulder_m,
+    )?;
     if !(1..=crate::islands::MAX_ANCHORS).contains(&c.graph.island_attachments) {
         return Err(Error::Config {
             field: "graph.island_attachments",

@@ -86,3 +86,62 @@ fn every_real_recording_tracks_without_error() {
     );
     assert!(rate > 0.8, "tracked only {:.1}%", 100.0 * rate);
 }
+
+/// Mean error of the fitted left hand against the SDK's over the tracked frames
+/// without a left-hand landmark, metres, for the recording `name`.
+fn idle_left_hand_error(name: &str, hang: f32) -> (f64, usize) {
+    use geoskel_core::io::GroundTruthReader;
+    let dir = data_dir().join("utd_mhad").join(name);
+    let rec = Recording::open(&dir).unwrap();
+    let mut config = TrackerConfig::default();
+    config.fit.unobserved_hang_weight = hang;
+    let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
+    let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
+    let (mut frame, mut pose) = (Frame::default(), Pose::default());
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for i in 0..rec.len() {
+        rec.read_frame(i, &mut frame).unwrap();
+        tracker
+            .track(&frame.depth, None, frame.stamp_ns, &mut pose)
+            .unwrap();
+        let truth = gt.for_frame(i as u64).unwrap().and_then(|e| e.joints);
+        if let (Some(j), Some(t), None) = (pose.joints, truth, pose.landmark(Landmark::LeftHand)) {
+            let k = geoskel_core::pose::joint::LEFT_HAND;
+            sum += (0..3)
+                .map(|c| ((j[k][c] - t[k][c]) as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            n += 1;
+        }
+    }
+    (sum / n.max(1) as f64, n)
+}
+
+/// In these recordings the right hand acts and the left one hangs at the side,
+/// joined to the body in the depth image: it gets no landmark, and the fit hangs
+/// it from the shoulder (`fit.unobserved_hang_weight`) instead of letting it
+/// swing with the fitted spine.
+#[test]
+fn an_unseen_idle_arm_hangs_at_the_side() {
+    // Measured: a9 83 vs 238 mm, a11 99 vs 202, a19 66 vs 185 (61-81 frames each).
+    for name in ["a9_s1_t1", "a11_s1_t1", "a19_s1_t1"] {
+        let (with, n) = idle_left_hand_error(name, 0.1);
+        let (without, _) = idle_left_hand_error(name, 0.0);
+        println!(
+            "{name}: idle left hand {:.0} mm with the hanging targets, {:.0} mm without ({n} frames)",
+            1000.0 * with,
+            1000.0 * without
+        );
+        assert!(
+            n >= 40,
+            "{name}: only {n} frames without a left-hand landmark"
+        );
+        assert!(with <= 0.12, "{name}: {:.0} mm", 1000.0 * with);
+        assert!(
+            without - with >= 0.08,
+            "{name}: {:.0} vs {:.0} mm",
+            1000.0 * with,
+            1000.0 * without
+        );
+    }
+}

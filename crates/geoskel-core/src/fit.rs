@@ -50,6 +50,18 @@ pub struct FitConfig {
     /// second (the fraction of the way per frame is this over the frame rate), so
     /// that it does not drift with the body. 0 keeps the previous pose. Default 2.
     pub unobserved_relax_per_s: f32,
+    /// An arm with neither its hand nor its elbow observed, and no segment map
+    /// carried by the flow (not lost in front of the body a moment ago), is also
+    /// given weak targets hanging straight down (camera +y) from its shoulder in
+    /// the last fit: the elbow one upper arm below it, the hand one arm below, at
+    /// this weight (a landmark's target weighs 1). Such an arm, never parted from
+    /// the body by the graph, most often hangs; the rest pose alone follows the
+    /// fitted spine, whose bends the landmarks leave loose, and on the real
+    /// recordings swung the idle hand by up to 30 cm. These targets count in the
+    /// fit's RMS by their weight and are never rejected. 0 turns it off. Default
+    /// 0.1 (measured on the real recordings: 0.03 / 0.1 / 0.3 / 1 gave 119.2 /
+    /// 118.6 / 121.0 / 123.6 mm without the map condition).
+    pub unobserved_hang_weight: f32,
     /// A target left farther than this from its fitted joint is dropped and the fit
     /// run again (at most two per frame), metres. 0 keeps every target. Default 0.15.
     pub reject_residual_m: f32,
@@ -70,6 +82,7 @@ impl Default for FitConfig {
             facing_weight: 1.0,
             facing_torso_dist: 0.25,
             unobserved_relax_per_s: 2.0,
+            unobserved_hang_weight: 0.1,
             reject_residual_m: 0.15,
         }
     }

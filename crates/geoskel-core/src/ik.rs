@@ -63,7 +63,8 @@ pub struct IkReport {
     pub iterations: usize,
     /// Final value of the objective.
     pub cost: f64,
-    /// Root-mean-square distance of the targets from their effectors, metres.
+    /// Root-mean-square distance of the targets from their effectors, each squared
+    /// distance weighted by its target's weight, metres.
     pub rms_m: f64,
 }
 
@@ -213,8 +214,8 @@ impl IkSolver {
                 let p = self.kin.pos[self.model.joint_node(j)];
                 let d2 = (p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2) + (p[2] - t[2]).powi(2);
                 c += weights[j] * d2;
-                sq += d2;
-                n += 1.0;
+                sq += weights[j] * d2;
+                n += weights[j];
             }
         }
         for f in self.facings.iter().flatten() {

@@ -977,7 +977,7 @@ mod tests {
     }
 
     #[test]
-    fn a_bad_other_shoulder_margin_is_refused_by_name() {
+    fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics {
             width: 32,
             height: 24,
@@ -988,18 +988,30 @@ mod tests {
             depth_unit_m: 0.001,
             fps: 30.0,
         };
-        for v in [f32::NAN, -0.1, f32::INFINITY] {
-            let mut c = crate::TrackerConfig::default();
-            c.landmarks.hand_front_of_other_shoulder_m = v;
-            match crate::Tracker::new(c, k, None) {
-                Err(crate::Error::Config { field, .. }) => {
-                    assert_eq!(field, "landmarks.hand_front_of_other_shoulder_m")
+        type Set = fn(&mut crate::TrackerConfig, f32);
+        let fields: [(&str, Set); 2] = [
+            ("landmarks.hand_front_of_other_shoulder_m", |c, v| {
+                c.landmarks.hand_front_of_other_shoulder_m = v
+            }),
+            ("fit.unobserved_hang_weight", |c, v| {
+                c.fit.unobserved_hang_weight = v
+            }),
+        ];
+        for (name, set) in fields {
+            for v in [f32::NAN, -0.1, f32::INFINITY] {
+                let mut c = crate::TrackerConfig::default();
+                set(&mut c, v);
+                match crate::Tracker::new(c, k, None) {
+                    Err(crate::Error::Config { field, .. }) => assert_eq!(field, name),
+                    other => panic!("{name} = {v}: {:?}", other.err()),
                 }
-                other => panic!("{v}: {:?}", other.err()),
             }
+            let mut c = crate::TrackerConfig::default();
+            set(&mut c, 0.0);
+            assert!(
+                crate::Tracker::new(c, k, None).is_ok(),
+                "{name}: 0 turns it off"
+            );
         }
-        let mut c = crate::TrackerConfig::default();
-        c.landmarks.hand_front_of_other_shoulder_m = 0.0;
-        assert!(crate::Tracker::new(c, k, None).is_ok(), "0 turns it off");
     }
 }

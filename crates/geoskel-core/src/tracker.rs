@@ -1450,7 +1450,7 @@ impl Tracker {
     fn fit_skeleton(&mut self, out: &mut Pose) {
         let Some(m) = self.measures else { return };
         let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks, &self.shins);
-        let weights = [1.0f64; 16];
+        let mut weights = [1.0f64; 16];
         let fw = self.config.fit.facing_weight as f64;
         let facings = match (out.landmarks[Landmark::Center as usize], fw > 0.0) {
             (Some(c), true) => {
@@ -1522,6 +1522,38 @@ impl Tracker {
                 }
             }
         }
+        // An arm seen neither at its hand nor at its elbow most likely hangs: weak
+        // targets straight down from its shoulder in the last fit.
+        let hang = self.config.fit.unobserved_hang_weight as f64;
+        let mut hanging = [false; 16];
+        if hang > 0.0 {
+            let j = self.ik.model().joints(self.ik.kinematics());
+            for (k, (s, e, h)) in [
+                (
+                    0,
+                    (joint::LEFT_SHOULDER, joint::LEFT_ELBOW, joint::LEFT_HAND),
+                ),
+                (
+                    1,
+                    (joint::RIGHT_SHOULDER, joint::RIGHT_ELBOW, joint::RIGHT_HAND),
+                ),
+            ] {
+                // (Not while the flow carries the arm's map: lost in front of the
+                // body, not hanging.)
+                if targets[e].is_some() || targets[h].is_some() || self.maps.maps[k].valid {
+                    continue;
+                }
+                let upper = norm(sub(j[e], j[s])) as f64;
+                let fore = norm(sub(j[h], j[e])) as f64;
+                let top = j[s].map(f64::from);
+                targets[e] = Some([top[0], top[1] + upper, top[2]]);
+                targets[h] = Some([top[0], top[1] + upper + fore, top[2]]);
+                weights[e] = hang;
+                weights[h] = hang;
+                hanging[e] = true;
+                hanging[h] = true;
+            }
+        }
         let mut rep = self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
         // A target the body cannot reach with its limbs (a hand label on the wrong
         // region, say) is dropped and the fit run again, the worst first.
@@ -1533,7 +1565,7 @@ impl Tracker {
             let j = self.ik.model().joints(self.ik.kinematics());
             let mut worst = (reject, None);
             for (k, t) in targets.iter().enumerate() {
-                if let Some(t) = t {
+                if let (Some(t), false) = (t, hanging[k]) {
                     let r = ((j[k][0] as f64 - t[0]).powi(2)
                         + (j[k][1] as f64 - t[1]).powi(2)
                         + (j[k][2] as f64 - t[2]).powi(2))
@@ -1676,6 +1708,7 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
         c.graph.island_limb_front_margin_m,
     )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
+    non_neg("fit.unobserved_hang_weight", c.fit.unobserved_hang_weight)?;
     non_neg(
         "landmarks.hand_front_of_other_shoulder_m",
         c.landmarks.hand_front_of_other_shoulder_m,

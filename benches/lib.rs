@@ -25,7 +25,9 @@ pub fn prepare_scene(scene: Scene, n: usize) -> Prepared {
     let profile = scene.profile;
     let k = profile.intrinsics();
     let bg = scene.render_background();
-    let mut tracker = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).expect("tracker");
+    // The settings a user of that sensor runs with (`track --sensor`).
+    let config = TrackerConfig::for_sensor(profile.sensor());
+    let mut tracker = Tracker::new(config, k, Some(&bg.depth)).expect("tracker");
     let mut pose = Pose::default();
     let start = (1.6 * k.fps) as usize;
     for i in 0..start {

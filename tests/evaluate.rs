@@ -19,7 +19,7 @@ fn main() {
         };
         let scene = Scene::new(profile, body, Motion::from_name(&args[3]).expect("motion"));
         let frames = geoskel_tests::render_all(&scene, scene.default_frames());
-        let mut cfg = config();
+        let mut cfg = config_for(profile.sensor());
         if std::env::var_os("GEOSKEL_EVAL_NO_FLOW").is_some() {
             cfg.occlusion.enabled = false;
         }
@@ -114,7 +114,7 @@ fn main() {
         for body in BodyShape::ALL {
             for &motion in &motions {
                 let scene = Scene::new(profile, body, motion);
-                let r = geoskel_tests::run_scene_with(&scene, config());
+                let r = geoskel_tests::run_scene_with(&scene, config_for(profile.sensor()));
                 let e = &r.eval;
                 if Motion::UNOCCLUDED.contains(&motion) {
                     for (a, b) in sums.iter_mut().zip(&e.landmarks) {
@@ -195,13 +195,23 @@ fn main() {
     }
 }
 
-fn config() -> geoskel_core::TrackerConfig {
+/// The settings for `sensor` (`track --sensor`), with the fields of the JSON file
+/// named by `GEOSKEL_EVAL_CONFIG` replaced.
+fn config_for(sensor: geoskel_core::Sensor) -> geoskel_core::TrackerConfig {
+    let base = geoskel_core::TrackerConfig::for_sensor(sensor);
     match std::env::var("GEOSKEL_EVAL_CONFIG") {
         Ok(p) => {
-            serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("config json")
+            let text = std::fs::read_to_string(&p).expect("config");
+            base.with_json_overrides(&text, std::path::Path::new(&p))
+                .expect("config json")
         }
-        Err(_) => Default::default(),
+        Err(_) => base,
     }
+}
+
+/// The real recordings' settings: a Kinect v1 (structured light).
+fn config() -> geoskel_core::TrackerConfig {
+    config_for(geoskel_core::Sensor::StructuredLight)
 }
 
 /// The self-occlusion table: every occluded motion, both profiles, three bodies,
@@ -220,7 +230,7 @@ fn occlusion_table() {
                 let scene = Scene::new(profile, body, motion);
                 let frames = geoskel_tests::render_all(&scene, scene.default_frames());
                 for (fi, flow) in [true, false].into_iter().enumerate() {
-                    let mut cfg = config();
+                    let mut cfg = config_for(profile.sensor());
                     cfg.occlusion.enabled = flow;
                     let r = geoskel_tests::track_frames(&scene, &frames, cfg);
                     let o = &r.eval.occlusion;

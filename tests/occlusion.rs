@@ -183,3 +183,42 @@ fn limb_hints_keep_the_hand_behind_crossed_forearms() {
         assert!(a >= 0.95 && a >= b + 0.2, "with {a:.3}, without {b:.3}");
     }
 }
+
+/// The time-of-flight settings (`track --sensor tof`: the flying-pixel filter on) on
+/// the hand passing in front of the body, three bodies: the joint error over the
+/// sequence drops in every one (measured 42.2 / 45.6 / 50.6 mm with the default
+/// settings, 38.7 / 39.9 / 44.8 mm with the sensor's), and the hands are found as
+/// often.
+#[test]
+fn time_of_flight_settings_drop_the_flying_pixels() {
+    use geoskel_core::Sensor;
+    for body in BodyShape::ALL {
+        let scene = Scene::new(CameraProfile::TimeOfFlight, body, Motion::HandFront);
+        let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
+        let plain = geoskel_tests::track_frames(&scene, &rendered, TrackerConfig::default());
+        let tof = geoskel_tests::track_frames(
+            &scene,
+            &rendered,
+            TrackerConfig::for_sensor(Sensor::TimeOfFlight),
+        );
+        let (a, b) = (plain.eval.mean_joint_error(), tof.eval.mean_joint_error());
+        println!(
+            "{body:?}: {:.1} mm default, {:.1} mm tof",
+            1000.0 * a,
+            1000.0 * b
+        );
+        assert!(
+            b < a - 0.002,
+            "{body:?}: {:.1} vs {:.1} mm",
+            1000.0 * b,
+            1000.0 * a
+        );
+        let (o, p) = (&tof.eval.occlusion, &plain.eval.occlusion);
+        assert!(
+            o.both_hands >= p.both_hands,
+            "{body:?}: both hands {} vs {}",
+            o.both_hands,
+            p.both_hands
+        );
+    }
+}

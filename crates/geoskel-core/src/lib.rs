@@ -56,4 +56,4 @@ pub mod synth;
 pub use camera::{Intrinsics, Projection};
 pub use error::{Error, Result};
 pub use pose::{Landmark, Pose, Timings, TrackState, JOINT_NAMES, LANDMARK_NAMES};
-pub use tracker::{Implausible, Intensity, StateConfig, Tracker, TrackerConfig};
+pub use tracker::{Implausible, Intensity, Sensor, StateConfig, Tracker, TrackerConfig};

@@ -57,6 +57,92 @@ pub struct TrackerConfig {
     pub occlusion: OcclusionConfig,
 }
 
+/// The kind of depth sensor, for the settings that suit it
+/// ([`TrackerConfig::for_sensor`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sensor {
+    /// Structured light (Kinect v1, Xtion, RealSense D4xx's stereo): depth
+    /// quantised, no mixed pixels at depth edges. The default settings.
+    #[default]
+    StructuredLight,
+    /// Time of flight (Azure Kinect, Kinect v2, PMD, SwissRanger): a pixel across a
+    /// depth edge mixes the near and the far surface ("flying pixels"), and chains
+    /// of them join a silhouette to what lies behind it. The flying-pixel filter is
+    /// on at 6 cm (`preprocess.flying_pixel_jump_m`).
+    TimeOfFlight,
+}
+
+impl Sensor {
+    /// Every kind.
+    pub const ALL: [Sensor; 2] = [Sensor::StructuredLight, Sensor::TimeOfFlight];
+
+    /// The name used on the command line: `structured-light` or `tof`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::StructuredLight => "structured-light",
+            Sensor::TimeOfFlight => "tof",
+        }
+    }
+
+    /// The kind of that name (see [`Sensor::name`]).
+    pub fn from_name(name: &str) -> Option<Sensor> {
+        Sensor::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
+impl TrackerConfig {
+    /// The default settings for `sensor`. Measured on the synthetic time-of-flight
+    /// sequences (204×204, flying pixels at depth edges), the flying-pixel filter at
+    /// 6 cm took the joint error of all occluded frames from 57.6 to 54.1 mm (both
+    /// hands found 81.1 → 84.6%) and lowered it in 13 of the 15 sequences without
+    /// occlusion (by up to 2.9 mm, at most 0.1 mm higher in the other two); on the
+    /// structured-light sequences the same filter removes real surface seen at a
+    /// grazing angle and loses hands (arms_cross 1.75 m 100 → 28%).
+    pub fn for_sensor(sensor: Sensor) -> TrackerConfig {
+        let mut c = TrackerConfig::default();
+        if sensor == Sensor::TimeOfFlight {
+            c.preprocess.flying_pixel_jump_m = 0.06;
+        }
+        c
+    }
+
+    /// These settings with the fields of the JSON object `overrides` replaced,
+    /// objects merged field by field (`{"fit": {"facing_weight": 0}}` changes one
+    /// field of `fit`); the result is validated when a tracker is built from it.
+    /// `source` names the document in errors (a file, an environment variable).
+    #[cfg(feature = "io")]
+    pub fn with_json_overrides(
+        &self,
+        overrides: &str,
+        source: &std::path::Path,
+    ) -> Result<TrackerConfig> {
+        fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
+            match (base, over) {
+                (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+                    for (k, v) in o {
+                        match b.get_mut(&k) {
+                            Some(slot) => merge(slot, v),
+                            None => {
+                                b.insert(k, v);
+                            }
+                        }
+                    }
+                }
+                (slot, v) => *slot = v,
+            }
+        }
+        let bad = |e: serde_json::Error| Error::Json {
+            path: source.to_path_buf(),
+            line: e.line().max(1),
+            message: e.to_string(),
+        };
+        let over: serde_json::Value = serde_json::from_str(overrides).map_err(bad)?;
+        let mut base = serde_json::to_value(self).map_err(bad)?;
+        merge(&mut base, over);
+        serde_json::from_value(base).map_err(bad)
+    }
+}
+
 /// When the tracker declares a person present or lost.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "io", derive(serde::Serialize, serde::Deserialize))]
@@ -1820,5 +1906,53 @@ mod tests {
             assert!(checked > 100);
             assert!(t.nearest_to_centroid([false; 4]).is_some());
         }
+    }
+}
+
+#[cfg(all(test, feature = "io"))]
+mod config_tests {
+    use super::*;
+
+    /// A sensor's settings with a JSON document's fields over them: objects are
+    /// merged field by field; a malformed document or a wrong type is an error
+    /// naming its source.
+    #[test]
+    fn sensor_settings_take_json_overrides_field_by_field() {
+        let tof = TrackerConfig::for_sensor(Sensor::TimeOfFlight);
+        assert!(tof.preprocess.flying_pixel_jump_m > 0.0);
+        assert_eq!(
+            TrackerConfig::for_sensor(Sensor::StructuredLight),
+            TrackerConfig::default()
+        );
+        let src = std::path::Path::new("settings.json");
+        let c = tof
+            .with_json_overrides(
+                r#"{"fit": {"facing_weight": 0.5}, "preprocess": {"min_depth_m": 0.6}}"#,
+                src,
+            )
+            .unwrap();
+        assert_eq!(c.fit.facing_weight, 0.5);
+        assert_eq!(c.preprocess.min_depth_m, 0.6);
+        // The fields not named keep the sensor's values, bit for bit.
+        assert_eq!(
+            c.preprocess.flying_pixel_jump_m,
+            tof.preprocess.flying_pixel_jump_m
+        );
+        assert_eq!(c.fit.reject_residual_m, tof.fit.reject_residual_m);
+        assert_eq!(tof.with_json_overrides("{}", src).unwrap(), tof);
+        for bad in [
+            "{\"fit\": ",
+            r#"{"fit": {"facing_weight": "high"}}"#,
+            "[1, 2]",
+        ] {
+            match tof.with_json_overrides(bad, src) {
+                Err(Error::Json { path, .. }) => assert_eq!(path, src),
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+        for s in Sensor::ALL {
+            assert_eq!(Sensor::from_name(s.name()), Some(s));
+        }
+        assert_eq!(Sensor::from_name("sonar"), None);
     }
 }

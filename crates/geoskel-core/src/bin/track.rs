@@ -7,7 +7,7 @@ use geoskel_core::io::{
     list_topics, write_pose_line, Frame, GroundTruthReader, McapFrames, McapRecording,
     PoseMcapWriter, PoseStreamOptions, Recording, TopicSelect,
 };
-use geoskel_core::{Error, Pose, Tracker, TrackerConfig};
+use geoskel_core::{Error, Pose, Sensor, Tracker, TrackerConfig};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -78,7 +78,14 @@ struct Args {
     /// MCAP output: copy the input's messages too, so that one file holds both.
     #[arg(long)]
     with_input: bool,
-    /// Tracker settings as JSON (TrackerConfig; missing fields keep their defaults).
+    /// The kind of depth sensor, for the settings that suit it: `structured-light`
+    /// (Kinect v1, Xtion, RealSense stereo) or `tof` (time of flight: Azure Kinect,
+    /// Kinect v2, PMD; filters the flying pixels at depth edges). Default:
+    /// structured-light, `tof` for the bundled fixture (a time-of-flight recording).
+    #[arg(long, value_name = "KIND", value_parser = parse_sensor)]
+    sensor: Option<Sensor>,
+    /// Tracker settings as JSON (TrackerConfig; missing fields keep the values of
+    /// `--sensor`'s defaults).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// The body model as URDF (links named like the 16 joints; default: an average
@@ -175,6 +182,13 @@ impl Input {
             Input::Mcap(r) => Source::Mcap(Box::new(r.frames()?)),
         })
     }
+}
+
+fn parse_sensor(s: &str) -> Result<Sensor, String> {
+    Sensor::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = Sensor::ALL.iter().map(|k| k.name()).collect();
+        format!("expected one of {}, got `{s}`", names.join(", "))
+    })
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(p: &Path) -> Result<T, BoxError> {
@@ -332,9 +346,18 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
         }
         Input::Folder(Recording::open(&path)?)
     };
+    let sensor = args.sensor.unwrap_or(if args.recording.is_none() {
+        Sensor::TimeOfFlight
+    } else {
+        Sensor::StructuredLight
+    });
+    let base = TrackerConfig::for_sensor(sensor);
     let mut config: TrackerConfig = match &args.config {
-        Some(p) => read_json(p)?,
-        None => TrackerConfig::default(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            base.with_json_overrides(&text, p)?
+        }
+        None => base,
     };
     if args.no_flow {
         config.occlusion.enabled = false;
@@ -579,6 +602,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
         let summary = serde_json::json!({
             "recording": path.display().to_string(),
             "input": input_kind,
+            "sensor": sensor.name(),
             "depth_topic": depth_topic,
             "intensity": intensity_topic,
             "intensity_frames": intensity_frames,
@@ -599,6 +623,7 @@ fn run(args: &Args) -> Result<Outcome, BoxError> {
         println!("{summary}");
     } else if !args.quiet {
         println!("recording      {}", path.display());
+        println!("sensor         {} (--sensor)", sensor.name());
         if let Some(t) = &depth_topic {
             println!("depth topic    {t}");
             match &intensity_topic {

@@ -34,6 +34,14 @@ impl CameraProfile {
         CameraProfile::ALL.into_iter().find(|p| p.name() == name)
     }
 
+    /// The kind of sensor it renders, for [`crate::TrackerConfig::for_sensor`].
+    pub fn sensor(self) -> crate::Sensor {
+        match self {
+            CameraProfile::Kinect => crate::Sensor::StructuredLight,
+            CameraProfile::TimeOfFlight => crate::Sensor::TimeOfFlight,
+        }
+    }
+
     /// Its intrinsics.
     pub fn intrinsics(self) -> Intrinsics {
         match self {

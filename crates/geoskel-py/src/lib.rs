@@ -390,23 +390,39 @@ fn elements<'a, T: numpy::Element + Copy>(
 
 #[pymethods]
 impl Tracker {
-    /// `Tracker(camera, *, background=None, skeleton=None, config=None)`.
+    /// `Tracker(camera, *, background=None, skeleton=None, config=None,
+    /// sensor="structured-light")`.
     ///
     /// background: the empty scene's depth, (H, W) uint16 in depth units or float32
-    /// in metres. skeleton: a URDF file (path) or URDF text. config: a dict or JSON
-    /// text of TrackerConfig (missing fields keep their defaults).
+    /// in metres. skeleton: a URDF file (path) or URDF text. sensor: the kind of
+    /// camera, `"structured-light"` (the defaults) or `"tof"` (time of flight: the
+    /// flying-pixel filter on), as `track --sensor`. config: a dict or JSON text of
+    /// TrackerConfig fields, merged over the sensor's settings object by object.
     #[new]
-    #[pyo3(signature = (camera, *, background = None, skeleton = None, config = None))]
+    #[pyo3(signature = (camera, *, background = None, skeleton = None, config = None, sensor = "structured-light"))]
     fn new(
         py: Python<'_>,
         camera: &Camera,
         background: Option<Bound<'_, PyUntypedArray>>,
         skeleton: Option<Bound<'_, PyAny>>,
         config: Option<Bound<'_, PyAny>>,
+        sensor: &str,
     ) -> PyResult<Self> {
         let cam = camera.inner;
+        let sensor = geoskel_core::Sensor::from_name(sensor).ok_or_else(|| {
+            let names: Vec<&str> = geoskel_core::Sensor::ALL.iter().map(|k| k.name()).collect();
+            raise(
+                py,
+                "ConfigError",
+                format!(
+                    "sensor: expected one of {}, got {sensor:?}",
+                    names.join(", ")
+                ),
+            )
+        })?;
+        let base = TrackerConfig::for_sensor(sensor);
         let config: TrackerConfig = match config {
-            None => TrackerConfig::default(),
+            None => base,
             Some(c) => {
                 let text: String = if c.is_instance_of::<PyDict>() {
                     py.import("json")?.call_method1("dumps", (c,))?.extract()?
@@ -415,8 +431,8 @@ impl Tracker {
                         PyTypeError::new_err("config: expected a dict or a JSON string")
                     })?
                 };
-                serde_json::from_str(&text)
-                    .map_err(|e| raise(py, "ConfigError", format!("config: {e}")))?
+                base.with_json_overrides(&text, std::path::Path::new("config"))
+                    .map_err(|e| raise(py, "ConfigError", e.to_string()))?
             }
         };
         let model = match skeleton {

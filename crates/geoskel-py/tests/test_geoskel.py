@@ -18,9 +18,9 @@ KINECT = ROOT / "fixtures" / "kinect_short_kick"
 TRACK = os.environ.get("TRACK", str(ROOT / "target" / "release" / "track"))
 
 
-def track_recording(path, **kw):
+def track_recording(path, sensor="structured-light", config=None, **kw):
     rec = geoskel.open_recording(path, **kw)
-    t = geoskel.Tracker(rec.camera, background=rec.background)
+    t = geoskel.Tracker(rec.camera, background=rec.background, sensor=sensor, config=config)
     return [t.track(f.depth, f.intensity, stamp_ns=f.stamp_ns) for f in rec]
 
 
@@ -110,6 +110,25 @@ def test_same_poses_as_the_track_binary(tmp_path):
             for p in track_recording(folder):
                 w.write(p)
         assert mine.read_bytes() == out.read_bytes()
+
+
+def test_sensor_settings_as_the_track_binary(tmp_path):
+    # The time-of-flight settings: the same poses as `track --sensor tof`, and the
+    # same as its one field set by hand; config fields go over the sensor's.
+    out = tmp_path / "tof.jsonl"
+    subprocess.run([TRACK, FIXTURE, "--sensor", "tof", "--out", out, "--no-timings", "-q"], check=True)
+    want = out.read_text().splitlines()
+    got = [p.to_json(timings=False) for p in track_recording(FIXTURE, sensor="tof")]
+    assert got == want
+    by_hand = track_recording(FIXTURE, config={"preprocess": {"flying_pixel_jump_m": 0.06}})
+    assert [p.to_json(timings=False) for p in by_hand] == want
+    plain = [p.to_json(timings=False) for p in track_recording(FIXTURE)]
+    assert plain != want, "the flying-pixel filter changed nothing on a ToF recording"
+    off = track_recording(FIXTURE, sensor="tof", config={"preprocess": {"flying_pixel_jump_m": 0.0}})
+    assert [p.to_json(timings=False) for p in off] == plain
+    cam = geoskel.Camera(204, 204, 280.0, 280.0, 101.5, 101.5, fps=10)
+    with pytest.raises(geoskel.ConfigError, match="structured-light, tof"):
+        geoskel.Tracker(cam, sensor="sonar")
 
 
 def test_mcap_recordings_and_mcap_output(tmp_path):

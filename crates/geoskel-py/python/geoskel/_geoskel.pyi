@@ -107,6 +107,7 @@ class Tracker:
         background: Optional[npt.NDArray[Any]] = None,
         skeleton: Optional[Union[str, "os.PathLike[str]"]] = None,
         config: Optional[Union[Mapping[str, Any], str]] = None,
+        sensor: str = "structured-light",
     ) -> "Tracker": ...
     def track(
         self,

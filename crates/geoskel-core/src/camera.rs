@@ -42,6 +42,21 @@ fn default_fps() -> f64 {
 pub const MAX_IMAGE_SIDE: u32 = 8192;
 
 impl Intrinsics {
+    /// A 32×24 camera for the tests that only need a tracker to be made.
+    #[cfg(test)]
+    pub(crate) fn tiny_for_tests() -> Intrinsics {
+        Intrinsics {
+            width: 32,
+            height: 24,
+            fx: 30.0,
+            fy: 30.0,
+            cx: 16.0,
+            cy: 12.0,
+            depth_unit_m: 0.001,
+            fps: 30.0,
+        }
+    }
+
     /// Checks every field.
     ///
     /// Fails with [`Error::Intrinsics`] naming the first bad field: sizes of 3 to

@@ -607,7 +607,7 @@ mod tests {
     fn a_limbs_piece_goes_on_along_its_axis() {
         let (w, h) = (60, 40);
         let mut depth = vec![0u16; w * h];
-        let mut set = |x0: usize, x1: usize, y0: usize, y1: usize, z: u16, d: &mut Vec<u16>| {
+        let set = |x0: usize, x1: usize, y0: usize, y1: usize, z: u16, d: &mut Vec<u16>| {
             for y in y0..y1 {
                 for x in x0..x1 {
                     d[y * w + x] = z;
@@ -715,16 +715,7 @@ mod tests {
     /// Settings out of range are refused by name when the tracker is made.
     #[test]
     fn bad_island_settings_are_refused() {
-        let k = Intrinsics {
-            width: 32,
-            height: 24,
-            fx: 30.0,
-            fy: 30.0,
-            cx: 16.0,
-            cy: 12.0,
-            depth_unit_m: 0.001,
-            fps: 30.0,
-        };
+        let k = Intrinsics::tiny_for_tests();
         type Set = fn(&mut GraphConfig);
         let cases: [(&str, Set); 8] = [
             ("graph.island_max_gap_m", |g| g.island_max_gap_m = f32::NAN),

@@ -978,16 +978,7 @@ mod tests {
 
     #[test]
     fn bad_label_and_hang_settings_are_refused_by_name() {
-        let k = crate::Intrinsics {
-            width: 32,
-            height: 24,
-            fx: 30.0,
-            fy: 30.0,
-            cx: 16.0,
-            cy: 12.0,
-            depth_unit_m: 0.001,
-            fps: 30.0,
-        };
+        let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
         let fields: [(&str, Set); 2] = [
             ("landmarks.hand_front_of_other_shoulder_m", |c, v| {

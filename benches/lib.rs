@@ -50,3 +50,78 @@ pub fn prepare_scene(scene: Scene, n: usize) -> Prepared {
         frames,
     }
 }
+
+/// A tracker a few frames before a hand passes in front of the body, and the
+/// consecutive frames that follow, for timing the frames in which the
+/// self-occlusion stage (the optical flow) runs, in sequence with warm buffers.
+pub struct Occluded {
+    /// The tracker before `frames[0]`.
+    pub start: Tracker,
+    /// Consecutive frames (depth and intensity) from there.
+    pub frames: Vec<geoskel_core::synth::RenderedFrame>,
+    /// Their time stamps.
+    pub stamps: Vec<i64>,
+    /// Whether the flow ran in each (as tracked from `start`).
+    pub with_flow: Vec<bool>,
+    /// Mean foreground pixels of the frames with flow.
+    pub foreground: usize,
+}
+
+/// Tracks `scene` (with its intensity) from its start; keeps the tracker 5 frames
+/// before the first frame in which the flow runs and the frames from there up to
+/// the `n`-th frame with flow.
+pub fn prepare_occluded(scene: Scene, n: usize) -> Occluded {
+    let k = scene.profile.intrinsics();
+    let bg = scene.render_background();
+    let config = TrackerConfig::for_sensor(scene.profile.sensor());
+    let mut tracker = Tracker::new(config, k, Some(&bg.depth)).expect("tracker");
+    let mut pose = Pose::default();
+    let stamp = |i: usize| (i as f64 * 1e9 / k.fps) as i64;
+    let total = scene.default_frames();
+    // First pass: where the flow starts.
+    let mut states = std::collections::VecDeque::new();
+    let mut first = None;
+    for i in 0..total {
+        states.push_back(tracker.clone());
+        if states.len() > 5 {
+            states.pop_front();
+        }
+        let fr = scene.render(i);
+        tracker
+            .track(&fr.depth, Some(fr.intensity_view()), stamp(i), &mut pose)
+            .expect("track");
+        if pose.timings.flow_us > 0 {
+            first = Some(i + 1 - states.len());
+            break;
+        }
+    }
+    let first = first.unwrap_or_else(|| panic!("no frame of {scene:?} ran the flow"));
+    let start = states.pop_front().expect("state");
+    let mut t = start.clone();
+    let mut out = Occluded {
+        start,
+        frames: Vec::new(),
+        stamps: Vec::new(),
+        with_flow: Vec::new(),
+        foreground: 0,
+    };
+    let (mut count, mut fg) = (0usize, 0usize);
+    for i in first..total {
+        let fr = scene.render(i);
+        t.track(&fr.depth, Some(fr.intensity_view()), stamp(i), &mut pose)
+            .expect("track");
+        let flow = pose.timings.flow_us > 0;
+        out.frames.push(fr);
+        out.stamps.push(stamp(i));
+        out.with_flow.push(flow);
+        if flow {
+            count += 1;
+            fg += pose.foreground_pixels as usize;
+            if count == n {
+                break;
+            }
+        }
+    }
+    out.foreground = fg / count.max(1);
+    out
+}

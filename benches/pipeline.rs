@@ -33,6 +33,73 @@ fn full_frame(c: &mut Criterion) {
             })
         });
     }
+    // The case: a person at about 2 m (Kinect, about 48,000 foreground
+    // pixels), without occlusion and in the frames where a hand lost in front of the
+    // body is carried by the flow (each timed on the tracker as it was before it).
+    use geoskel_benches::{prepare_occluded, prepare_scene};
+    use geoskel_core::synth::{BodyShape, Motion, Scene};
+    let near = |motion| {
+        let mut s = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, motion);
+        s.distance_m = 2.0;
+        s
+    };
+    let mut p = prepare_scene(near(Motion::Wave), 8);
+    g.throughput(Throughput::Elements(p.foreground as u64));
+    let mut pose = Pose::default();
+    let mut i = 0;
+    g.bench_function(BenchmarkId::new("track", "kinect_2m"), |b| {
+        b.iter(|| {
+            i = (i + 1) % p.frames.len();
+            p.tracker
+                .track(
+                    black_box(&p.frames[i]),
+                    None,
+                    i as i64 * 33_333_333,
+                    &mut pose,
+                )
+                .unwrap();
+        })
+    });
+    for (name, scene) in [
+        ("kinect_2m", near(Motion::HandFront)),
+        (
+            "tof",
+            Scene::new(CameraProfile::Tof, BodyShape::AVERAGE, Motion::HandFront),
+        ),
+    ] {
+        let o = prepare_occluded(scene, 30);
+        g.throughput(Throughput::Elements(o.foreground as u64));
+        g.bench_function(BenchmarkId::new("track_with_flow", name), |b| {
+            // Only the frames in which the flow runs are timed; the sequence runs
+            // from the same state each time, so the same frames run it.
+            b.iter_custom(|iters| {
+                let mut total = std::time::Duration::ZERO;
+                let mut timed = 0u64;
+                while timed < iters {
+                    let mut t = o.start.clone();
+                    for (k, f) in o.frames.iter().enumerate() {
+                        let t0 = std::time::Instant::now();
+                        t.track(
+                            black_box(&f.depth),
+                            Some(f.intensity_view()),
+                            o.stamps[k],
+                            &mut pose,
+                        )
+                        .unwrap();
+                        let dt = t0.elapsed();
+                        if o.with_flow[k] {
+                            total += dt;
+                            timed += 1;
+                            if timed == iters {
+                                break;
+                            }
+                        }
+                    }
+                }
+                total
+            })
+        });
+    }
     g.finish();
 }
 

@@ -4,7 +4,7 @@
 //! medians over `frames × passes` tracked frames:
 //! `cargo run --release -p geoskel-benches --example sweep [frames] [passes] [4.6,2.0,...]`.
 
-use geoskel_benches::prepare_scene;
+use geoskel_benches::{prepare_occluded, prepare_scene};
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
 use geoskel_core::{Pose, TrackState};
 
@@ -20,7 +20,31 @@ fn main() {
         .get(2)
         .map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect())
         .unwrap_or_else(|| all.to_vec());
+    // Optional fourth argument: `occluded` times the frames of a hand passing in
+    // front of the body in which the flow runs (each on the tracker as it was
+    // before it), instead of the wave.
+    let occluded = a.get(3).is_some_and(|s| s == "occluded");
     for z in zs {
+        if occluded {
+            let mut scene =
+                Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::HandFront);
+            scene.distance_m = z;
+            let o = prepare_occluded(scene, 200);
+            let mut pose = Pose::default();
+            let mut t: Vec<[u32; 7]> = Vec::new();
+            for _ in 0..passes {
+                let mut tr = o.start.clone();
+                for (k, f) in o.frames.iter().enumerate() {
+                    tr.track(&f.depth, Some(f.intensity_view()), o.stamps[k], &mut pose)
+                        .unwrap();
+                    if o.with_flow[k] {
+                        t.push(pose.timings.stages().map(|(_, us)| us));
+                    }
+                }
+            }
+            print_row(z, o.foreground as u64, 1.0, &t);
+            continue;
+        }
         let mut scene = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
         scene.distance_m = z;
         let mut p = prepare_scene(scene, n);
@@ -38,22 +62,26 @@ fn main() {
                 t.push(pose.timings.stages().map(|(_, us)| us));
             }
         }
-        let med = |k: usize| {
-            let mut v: Vec<u32> = t.iter().map(|x| x[k]).collect();
-            v.sort_unstable();
-            v[v.len() / 2] as f64 / 1000.0
-        };
-        println!(
-            "| {z:.2} m | {} | {:.0}% | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
-            fg / t.len() as u64,
-            100.0 * tracked as f64 / t.len() as f64,
-            med(0),
-            med(1),
-            med(2),
-            med(3),
-            med(4),
-            med(5),
-            med(6)
-        );
+        print_row(z, fg / t.len() as u64, tracked as f64 / t.len() as f64, &t);
     }
+}
+
+/// One table row: per-stage medians of `t`.
+fn print_row(z: f32, fg: u64, tracked: f64, t: &[[u32; 7]]) {
+    let med = |k: usize| {
+        let mut v: Vec<u32> = t.iter().map(|x| x[k]).collect();
+        v.sort_unstable();
+        v[v.len() / 2] as f64 / 1000.0
+    };
+    println!(
+        "| {z:.2} m | {fg} | {:.0}% | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+        100.0 * tracked,
+        med(0),
+        med(1),
+        med(2),
+        med(3),
+        med(4),
+        med(5),
+        med(6)
+    );
 }

@@ -144,8 +144,28 @@ fn update(flow_ex: f32, flow_ey: f32, et: f32, inv: f32, ub: f32, vb: f32) -> (f
 /// Jacobi iterations of Horn and Schunck's update over `roi`: the neighbourhood
 /// average (1/6 for the four edge neighbours, 1/12 for the corners, clamped at the
 /// region's border) minus the data term's correction. Interior pixels run on plain
-/// row slices (vectorisable); the region's border takes the clamped path.
+/// row slices (vectorisable); the region's border takes the clamped path. The two
+/// buffers of the field take turns as source and destination (no copy between
+/// iterations). On x86-64 processors with AVX2 the same code runs compiled for it
+/// (twice the lanes, the same IEEE operations: the same bits).
 fn iterate(iterations: usize, roi: Roi, flow: &mut Flow) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { iterate_avx2(iterations, roi, flow) };
+        return;
+    }
+    iterate_impl(iterations, roi, flow);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn iterate_avx2(iterations: usize, roi: Roi, flow: &mut Flow) {
+    iterate_impl(iterations, roi, flow);
+}
+
+#[inline(always)]
+fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow) {
     let w = flow.width;
     let Flow {
         u,
@@ -158,66 +178,85 @@ fn iterate(iterations: usize, roi: Roi, flow: &mut Flow) {
         v2,
         ..
     } = flow;
-    for _ in 0..iterations {
-        for y in roi.y0..roi.y1 {
-            let ym = if y > roi.y0 { y - 1 } else { y };
-            let yp = if y + 1 < roi.y1 { y + 1 } else { y };
-            let border = |x: usize, f: &[f32]| {
-                let xm = if x > roi.x0 { x - 1 } else { x };
-                let xp = if x + 1 < roi.x1 { x + 1 } else { x };
-                let g = |xx: usize, yy: usize| f[yy * w + xx];
-                (g(xm, y) + g(xp, y) + g(x, ym) + g(x, yp)) * (1.0 / 6.0)
-                    + (g(xm, ym) + g(xp, ym) + g(xm, yp) + g(xp, yp)) * (1.0 / 12.0)
-            };
-            let row = y * w;
-            let edge_cols = if roi.x1 - roi.x0 >= 2 {
-                [roi.x0, roi.x1 - 1]
-            } else {
-                [roi.x0, roi.x0]
-            };
-            for x in edge_cols {
-                let i = row + x;
-                let (a, b) = update(ex[i], ey[i], et[i], inv[i], border(x, u), border(x, v));
-                u2[i] = a;
-                v2[i] = b;
-            }
-            if roi.x1 - roi.x0 < 3 {
-                continue;
-            }
-            // Interior columns x0+1 .. x1-1.
-            let (a, b) = (roi.x0 + 1, roi.x1 - 1);
-            let n = b - a;
-            let (um, uc, up) = (
-                &u[ym * w + a - 1..],
-                &u[row + a - 1..],
-                &u[yp * w + a - 1..],
-            );
-            let (vm, vc, vp) = (
-                &v[ym * w + a - 1..],
-                &v[row + a - 1..],
-                &v[yp * w + a - 1..],
-            );
-            let (um, uc, up) = (&um[..n + 2], &uc[..n + 2], &up[..n + 2]);
-            let (vm, vc, vp) = (&vm[..n + 2], &vc[..n + 2], &vp[..n + 2]);
-            let exr = &ex[row + a..row + b];
-            let eyr = &ey[row + a..row + b];
-            let etr = &et[row + a..row + b];
-            let invr = &inv[row + a..row + b];
-            let (u2r, v2r) = (&mut u2[row + a..row + b], &mut v2[row + a..row + b]);
-            for k in 0..n {
-                let ub = (uc[k] + uc[k + 2] + um[k + 1] + up[k + 1]) * (1.0 / 6.0)
-                    + (um[k] + um[k + 2] + up[k] + up[k + 2]) * (1.0 / 12.0);
-                let vb = (vc[k] + vc[k + 2] + vm[k + 1] + vp[k + 1]) * (1.0 / 6.0)
-                    + (vm[k] + vm[k + 2] + vp[k] + vp[k + 2]) * (1.0 / 12.0);
-                let (x, y) = update(exr[k], eyr[k], etr[k], invr[k], ub, vb);
-                u2r[k] = x;
-                v2r[k] = y;
-            }
+    let terms = [&ex[..], &ey[..], &et[..], &inv[..]];
+    for it in 0..iterations {
+        if it % 2 == 0 {
+            sweep(w, roi, terms, (u, v), (u2, v2));
+        } else {
+            sweep(w, roi, terms, (u2, v2), (u, v));
         }
+    }
+    if iterations % 2 == 1 {
         for y in roi.y0..roi.y1 {
             let r = y * w + roi.x0..y * w + roi.x1;
             u[r.clone()].copy_from_slice(&u2[r.clone()]);
             v[r.clone()].copy_from_slice(&v2[r]);
+        }
+    }
+}
+
+/// One Jacobi iteration from the field `(u, v)` into `(u2, v2)` over `roi`.
+#[inline(always)]
+fn sweep(
+    w: usize,
+    roi: Roi,
+    [ex, ey, et, inv]: [&[f32]; 4],
+    (u, v): (&[f32], &[f32]),
+    (u2, v2): (&mut [f32], &mut [f32]),
+) {
+    for y in roi.y0..roi.y1 {
+        let ym = if y > roi.y0 { y - 1 } else { y };
+        let yp = if y + 1 < roi.y1 { y + 1 } else { y };
+        let border = |x: usize, f: &[f32]| {
+            let xm = if x > roi.x0 { x - 1 } else { x };
+            let xp = if x + 1 < roi.x1 { x + 1 } else { x };
+            let g = |xx: usize, yy: usize| f[yy * w + xx];
+            (g(xm, y) + g(xp, y) + g(x, ym) + g(x, yp)) * (1.0 / 6.0)
+                + (g(xm, ym) + g(xp, ym) + g(xm, yp) + g(xp, yp)) * (1.0 / 12.0)
+        };
+        let row = y * w;
+        let edge_cols = if roi.x1 - roi.x0 >= 2 {
+            [roi.x0, roi.x1 - 1]
+        } else {
+            [roi.x0, roi.x0]
+        };
+        for x in edge_cols {
+            let i = row + x;
+            let (a, b) = update(ex[i], ey[i], et[i], inv[i], border(x, u), border(x, v));
+            u2[i] = a;
+            v2[i] = b;
+        }
+        if roi.x1 - roi.x0 < 3 {
+            continue;
+        }
+        // Interior columns x0+1 .. x1-1.
+        let (a, b) = (roi.x0 + 1, roi.x1 - 1);
+        let n = b - a;
+        let (um, uc, up) = (
+            &u[ym * w + a - 1..],
+            &u[row + a - 1..],
+            &u[yp * w + a - 1..],
+        );
+        let (vm, vc, vp) = (
+            &v[ym * w + a - 1..],
+            &v[row + a - 1..],
+            &v[yp * w + a - 1..],
+        );
+        let (um, uc, up) = (&um[..n + 2], &uc[..n + 2], &up[..n + 2]);
+        let (vm, vc, vp) = (&vm[..n + 2], &vc[..n + 2], &vp[..n + 2]);
+        let exr = &ex[row + a..row + b];
+        let eyr = &ey[row + a..row + b];
+        let etr = &et[row + a..row + b];
+        let invr = &inv[row + a..row + b];
+        let (u2r, v2r) = (&mut u2[row + a..row + b], &mut v2[row + a..row + b]);
+        for k in 0..n {
+            let ub = (uc[k] + uc[k + 2] + um[k + 1] + up[k + 1]) * (1.0 / 6.0)
+                + (um[k] + um[k + 2] + up[k] + up[k + 2]) * (1.0 / 12.0);
+            let vb = (vc[k] + vc[k + 2] + vm[k + 1] + vp[k + 1]) * (1.0 / 6.0)
+                + (vm[k] + vm[k + 2] + vp[k] + vp[k + 2]) * (1.0 / 12.0);
+            let (x, y) = update(exr[k], eyr[k], etr[k], invr[k], ub, vb);
+            u2r[k] = x;
+            v2r[k] = y;
         }
     }
 }
@@ -457,9 +496,10 @@ fn warp(i1: &[f32], flow: &Flow, r: Roi, out: &mut [f32]) {
             let i = y * w + x;
             let sx = (x as f32 + flow.u[i]).clamp(r.x0 as f32, xmax);
             let sy = (y as f32 + flow.v[i]).clamp(r.y0 as f32, ymax);
-            let (fx, fy) = (sx.floor(), sy.floor());
-            let (ax, ay) = (sx - fx, sy - fy);
-            let (x0, y0) = (fx as usize, fy as usize);
+            // Non-negative (clamped to the region): truncation is the floor, one
+            // instruction where `floor` is a library call without SSE4.1.
+            let (x0, y0) = (sx as usize, sy as usize);
+            let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
             let (x1, y1) = ((x0 + 1).min(r.x1 - 1), (y0 + 1).min(r.y1 - 1));
             let top = i1[y0 * w + x0] * (1.0 - ax) + i1[y0 * w + x1] * ax;
             let bot = i1[y1 * w + x0] * (1.0 - ax) + i1[y1 * w + x1] * ax;
@@ -560,14 +600,39 @@ pub fn affine_register_cost(
     init: (f32, f32),
     iterations: usize,
 ) -> Option<(Affine, f64)> {
+    affine_register_within(i0, i1, width, roi, roi, inside, init, iterations)
+}
+
+/// [`affine_register_cost`] for a part known to lie inside `bounds` (no pixel
+/// outside it is `inside`): only that box is scanned, with the same result.
+pub fn affine_register_within(
+    i0: &[f32],
+    i1: &[f32],
+    width: usize,
+    roi: Roi,
+    bounds: Roi,
+    inside: impl Fn(usize) -> bool,
+    init: (f32, f32),
+    iterations: usize,
+) -> Option<(Affine, f64)> {
     let w = width;
     if roi.x1 < roi.x0 + 3 || roi.y1 < roi.y0 + 3 {
         return None;
     }
+    // The pixels scanned: the region's interior, within `bounds`.
+    let scan = Roi {
+        x0: (roi.x0 + 1).max(bounds.x0),
+        y0: (roi.y0 + 1).max(bounds.y0),
+        x1: (roi.x1 - 1).min(bounds.x1),
+        y1: (roi.y1 - 1).min(bounds.y1),
+    };
+    if scan.x1 <= scan.x0 || scan.y1 <= scan.y0 {
+        return None;
+    }
     // Centre and count.
     let (mut cx, mut cy, mut n) = (0.0f64, 0.0f64, 0usize);
-    for y in roi.y0 + 1..roi.y1 - 1 {
-        for x in roi.x0 + 1..roi.x1 - 1 {
+    for y in scan.y0..scan.y1 {
+        for x in scan.x0..scan.x1 {
             if inside(y * w + x) {
                 cx += x as f64;
                 cy += y as f64;
@@ -591,19 +656,29 @@ pub fn affine_register_cost(
     let (xmax, ymax) = ((roi.x1 - 3) as f32, (roi.y1 - 3) as f32);
     let (xmin, ymin) = ((roi.x0 + 1) as f32, (roi.y0 + 1) as f32);
     let sample = |img: &[f32], sx: f32, sy: f32| -> f32 {
-        let (fx, fy) = (sx.floor(), sy.floor());
-        let (ax, ay) = (sx - fx, sy - fy);
-        let (x0, y0) = (fx as usize, fy as usize);
+        // Non-negative (kept inside the region): truncation is the floor.
+        let (x0, y0) = (sx as usize, sy as usize);
+        let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
         let t = img[y0 * w + x0] * (1.0 - ax) + img[y0 * w + x0 + 1] * ax;
         let b = img[(y0 + 1) * w + x0] * (1.0 - ax) + img[(y0 + 1) * w + x0 + 1] * ax;
         t * (1.0 - ay) + b * ay
     };
     let huber = 0.03f32;
     // Calls `f(i, x, y, sx, sy)` for every pixel inside whose warped position
-    // (sx, sy) stays where the images can be sampled.
-    let each = |a: &Affine, f: &mut dyn FnMut(usize, f32, f32, f32, f32)| {
-        for y in roi.y0 + 1..roi.y1 - 1 {
-            for x in roi.x0 + 1..roi.x1 - 1 {
+    // (sx, sy) stays where the images can be sampled (generic, so that `f` is
+    // inlined into the scan).
+    #[inline(always)]
+    fn each_in(
+        scan: Roi,
+        w: usize,
+        inside: &impl Fn(usize) -> bool,
+        bounds: [f32; 4],
+        a: &Affine,
+        mut f: impl FnMut(usize, f32, f32, f32, f32),
+    ) {
+        let [xmin, ymin, xmax, ymax] = bounds;
+        for y in scan.y0..scan.y1 {
+            for x in scan.x0..scan.x1 {
                 let i = y * w + x;
                 if !inside(i) {
                     continue;
@@ -616,11 +691,12 @@ pub fn affine_register_cost(
                 }
             }
         }
-    };
+    }
+    let sb = [xmin, ymin, xmax, ymax];
     let cost_of = |a: &Affine| -> (f64, usize) {
         let mut cost = 0.0f64;
         let mut m = 0;
-        each(a, &mut |i, _, _, sx, sy| {
+        each_in(scan, w, &inside, sb, a, |i, _, _, sx, sy| {
             let r = (sample(i1, sx, sy) - i0[i]).abs();
             cost += if r <= huber {
                 0.5 * (r * r) as f64
@@ -637,7 +713,7 @@ pub fn affine_register_cost(
         let mut hm = [[0.0f64; 6]; 6];
         let mut g = [0.0f64; 6];
         let mut m = 0;
-        each(&a, &mut |i, x, y, sx, sy| {
+        each_in(scan, w, &inside, sb, &a, |i, x, y, sx, sy| {
             let r = sample(i1, sx, sy) - i0[i];
             let gx = 0.5 * (sample(i1, sx + 1.0, sy) - sample(i1, sx - 1.0, sy));
             let gy = 0.5 * (sample(i1, sx, sy + 1.0) - sample(i1, sx, sy - 1.0));
@@ -1023,6 +1099,41 @@ mod tests {
         let (ex, ey) = a.displacement(cx, cy);
         println!("affine {:?}", a.p);
         assert!((ex - dx).abs() < 0.1 && (ey - dy).abs() < 0.1, "{ex} {ey}");
+        // Scanning only the part's box gives the same fit, bit for bit (also a box
+        // reaching past the region, and one cutting through the part).
+        let full = affine_register_cost(&i0, &i1, w, roi, inside, (2.0, -1.0), 30);
+        for (b, same) in [
+            (
+                Roi {
+                    x0: 40,
+                    y0: 30,
+                    x1: 80,
+                    y1: 70,
+                },
+                true,
+            ),
+            (
+                Roi {
+                    x0: 30,
+                    y0: 20,
+                    x1: 200,
+                    y1: 200,
+                },
+                true,
+            ),
+            (
+                Roi {
+                    x0: 60,
+                    y0: 30,
+                    x1: 80,
+                    y1: 70,
+                },
+                false,
+            ),
+        ] {
+            let within = affine_register_within(&i0, &i1, w, roi, b, inside, (2.0, -1.0), 30);
+            assert_eq!(within == full, same, "{b:?}");
+        }
     }
 
     /// Regression (a real recording): a region at the image's bottom-right corner,

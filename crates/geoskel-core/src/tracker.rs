@@ -1400,7 +1400,8 @@ impl Tracker {
                 if best.is_some() && (init.0 - mean.0).abs() + (init.1 - mean.1).abs() < 1.0 {
                     continue;
                 }
-                let r = crate::flow::affine_register_cost(i0, i1, w, roi, inside, init, 15);
+                let r =
+                    crate::flow::affine_register_within(i0, i1, w, roi, map.bbox, inside, init, 15);
                 if let Some(r) = r {
                     if best.map(|b| r.1 < b.1).unwrap_or(true) {
                         best = Some(r);

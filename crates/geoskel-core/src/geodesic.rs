@@ -234,44 +234,56 @@ impl BucketQueue {
         ((d * self.inv_width) as usize).max(self.cur)
     }
 
-    #[inline]
-    fn unlink(&mut self, n: usize) {
-        let (p, x) = (self.prev[n], self.next[n]);
-        if p != NONE {
-            self.next[p as usize] = x;
-        } else {
-            self.heads[self.slot[n] as usize] = x;
-        }
-        if x != NONE {
-            self.prev[x as usize] = p;
-        }
-    }
-
     /// Inserts `node` at distance `d`, or moves it there if it is queued already
     /// (`d` lower than before, and not below the bucket being settled).
-    #[inline]
+    #[inline(always)]
     pub fn push_or_decrease(&mut self, node: u32, d: f32) {
+        assert!((node as usize) < self.slot.len(), "node beyond the queue");
+        // SAFETY: node is below the capacity (just asserted), and so is every node
+        // queued before (each went through this check).
+        unsafe { self.push_or_decrease_unchecked(node, d) }
+    }
+
+    /// [`BucketQueue::push_or_decrease`] without bounds checks.
+    ///
+    /// # Safety
+    /// `node` must be below the queue's capacity, and every node queued too.
+    #[inline(always)]
+    unsafe fn push_or_decrease_unchecked(&mut self, node: u32, d: f32) {
         let n = node as usize;
         let s = self.bucket(d) & (self.ring - 1);
-        let old = self.slot[n];
-        if old == s as u32 {
-            // Still in the same bucket (most decreases on a pixel grid are smaller
-            // than a bucket): its place in the list does not matter.
-            return;
+        // SAFETY (all accesses): n and every queued node are below the capacity
+        // (the caller's contract), s is masked into the ring, and the ring fits in
+        // `heads` (`reset`).
+        unsafe {
+            let old = *self.slot.get_unchecked(n);
+            if old == s as u32 {
+                // Still in the same bucket (most decreases on a pixel grid are
+                // smaller than a bucket): its place in the list does not matter.
+                return;
+            }
+            if old != NONE {
+                let (p, x) = (*self.prev.get_unchecked(n), *self.next.get_unchecked(n));
+                if p != NONE {
+                    *self.next.get_unchecked_mut(p as usize) = x;
+                } else {
+                    *self.heads.get_unchecked_mut(old as usize) = x;
+                }
+                if x != NONE {
+                    *self.prev.get_unchecked_mut(x as usize) = p;
+                }
+            } else {
+                self.len += 1;
+            }
+            let h = *self.heads.get_unchecked(s);
+            *self.next.get_unchecked_mut(n) = h;
+            *self.prev.get_unchecked_mut(n) = NONE;
+            if h != NONE {
+                *self.prev.get_unchecked_mut(h as usize) = node;
+            }
+            *self.heads.get_unchecked_mut(s) = node;
+            *self.slot.get_unchecked_mut(n) = s as u32;
         }
-        if old != NONE {
-            self.unlink(n);
-        } else {
-            self.len += 1;
-        }
-        let h = self.heads[s];
-        self.next[n] = h;
-        self.prev[n] = NONE;
-        if h != NONE {
-            self.prev[h as usize] = node;
-        }
-        self.heads[s] = node;
-        self.slot[n] = s as u32;
     }
 
     /// Removes and returns a node of the lowest bucket.
@@ -315,13 +327,84 @@ pub fn geodesic_fast(
         geodesic_grid(graph, source, heap, map);
         return;
     }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { dijkstra_buckets_avx2(graph, source, queue, map) };
+        return;
+    }
     dijkstra_grid(graph, source, queue, map);
+}
+
+/// [`dijkstra_grid`] on the bucket queue with each node's eight relaxations
+/// compared at once (AVX2): the tentative distances `d(u) + w` of all eight edges
+/// against the neighbours' distances in one comparison, then only the improved
+/// neighbours visited, in the same order as the scalar loop (so the same queue
+/// operations, the same distances, parents and settling order). One data-dependent
+/// loop per node instead of eight unpredictable branches. Nodes in the image's first
+/// and last rows, whose neighbours can fall outside the image, take the scalar path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dijkstra_buckets_avx2(
+    graph: &Graph,
+    source: usize,
+    queue: &mut BucketQueue,
+    map: &mut GeodesicMap,
+) {
+    use std::arch::x86_64::*;
+    let w = graph.width;
+    let n = graph.width * graph.height;
+    assert!(map.dist.len() >= n && map.parent.len() >= n && queue.slot.len() >= n);
+    dijkstra_run(graph, source, queue, map, |queue, map, u, du| {
+        let ui = u as usize;
+        if !(ui > w && ui + w + 1 < n) {
+            relax_scalar(graph, queue, map, u, du);
+            return;
+        }
+        let ws = &graph.weights[ui];
+        // SAFETY: every neighbour index ui ± w ± 1 lies in 0..n (checked just
+        // above), and `dist` holds n values (asserted before the run).
+        let (mut m, nd) = unsafe {
+            let nd = _mm256_add_ps(_mm256_set1_ps(du), _mm256_loadu_ps(ws.as_ptr()));
+            let d = map.dist.as_ptr().add(ui);
+            let dv = _mm256_setr_ps(
+                *d.sub(w + 1),
+                *d.sub(w),
+                *d.sub(w - 1),
+                *d.sub(1),
+                *d.add(1),
+                *d.add(w - 1),
+                *d.add(w),
+                *d.add(w + 1),
+            );
+            let mut out = [0.0f32; 8];
+            _mm256_storeu_ps(out.as_mut_ptr(), nd);
+            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(nd, dv)) as u32;
+            (m, out)
+        };
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let v = (ui as isize + graph.offsets[k]) as usize;
+            // SAFETY: v is a neighbour of ui, inside 0..n (checked above), and
+            // `dist`, `parent` and the queue hold n entries (asserted).
+            unsafe {
+                *map.dist.get_unchecked_mut(v) = nd[k];
+                *map.parent.get_unchecked_mut(v) = u;
+                queue.push_or_decrease_unchecked(v as u32, nd[k]);
+            }
+        }
+    });
 }
 
 /// A priority queue of pixels by distance, as Dijkstra on the grid uses it.
 trait PixelQueue {
     fn push_or_decrease(&mut self, node: u32, d: f32);
     fn pop(&mut self) -> Option<u32>;
+    /// Nodes likely popped next (`NONE` where unknown), for prefetching.
+    fn upcoming(&self) -> [u32; 2] {
+        [NONE; 2]
+    }
 }
 
 impl PixelQueue for BucketQueue {
@@ -332,6 +415,18 @@ impl PixelQueue for BucketQueue {
     #[inline(always)]
     fn pop(&mut self) -> Option<u32> {
         BucketQueue::pop(self)
+    }
+    #[inline(always)]
+    fn upcoming(&self) -> [u32; 2] {
+        // The lowest bucket's head is popped next, then its successor (this
+        // node's edges never reach into its own bucket).
+        let h = self.heads[self.cur & (self.ring - 1)];
+        let after = if h == NONE {
+            NONE
+        } else {
+            self.next[h as usize]
+        };
+        [h, after]
     }
 }
 
@@ -354,6 +449,48 @@ fn dijkstra_grid<Q: PixelQueue>(
     queue: &mut Q,
     map: &mut GeodesicMap,
 ) {
+    dijkstra_run(graph, source, queue, map, |queue, map, u, du| {
+        relax_scalar(graph, queue, map, u, du)
+    });
+}
+
+/// The eight edges of the settled node `u` (at `du`) relaxed one by one.
+#[inline(always)]
+fn relax_scalar<Q: PixelQueue>(
+    graph: &Graph,
+    queue: &mut Q,
+    map: &mut GeodesicMap,
+    u: u32,
+    du: f32,
+) {
+    let ui = u as usize;
+    let ws = &graph.weights[ui];
+    for k in 0..8 {
+        let wk = ws[k];
+        if wk == NO_EDGE {
+            continue;
+        }
+        let v = (ui as isize + graph.offsets[k]) as usize;
+        let nd = du + wk;
+        if nd < map.dist[v] {
+            map.dist[v] = nd;
+            map.parent[v] = u;
+            queue.push_or_decrease(v as u32, nd);
+        }
+    }
+}
+
+/// Dijkstra's loop: settles nodes in queue order, bookkeeping the settling order and
+/// its per-block extremes; `relax8(queue, map, u, du)` relaxes the eight grid edges
+/// of each settled node, the bridges are relaxed here.
+#[inline(always)]
+fn dijkstra_run<Q: PixelQueue>(
+    graph: &Graph,
+    source: usize,
+    queue: &mut Q,
+    map: &mut GeodesicMap,
+    mut relax8: impl FnMut(&mut Q, &mut GeodesicMap, u32, f32),
+) {
     let w = graph.width;
     let roi = graph.roi;
     for y in roi.y0..roi.y1 {
@@ -363,10 +500,20 @@ fn dijkstra_grid<Q: PixelQueue>(
     map.dist[source] = 0.0;
     map.parent[source] = source as u32;
     queue.push_or_decrease(source as u32, 0.0);
-    let offsets = graph.offsets;
     let mut far = 0.0f32;
     let mut near = f32::INFINITY;
     while let Some(u) = queue.pop() {
+        // The nodes popped next: their edges fetched while this one is relaxed.
+        #[cfg(target_arch = "x86_64")]
+        for next in queue.upcoming() {
+            if let Some(ws) = graph.weights.get(next as usize) {
+                // SAFETY: a prefetch hint of an element in bounds; it reads nothing.
+                unsafe {
+                    use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+                    _mm_prefetch::<_MM_HINT_T0>(ws.as_ptr() as *const i8);
+                }
+            }
+        }
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
@@ -378,20 +525,7 @@ fn dijkstra_grid<Q: PixelQueue>(
             map.block_min[map.settled / BLOCK - 1] = near;
             near = f32::INFINITY;
         }
-        let ws = &graph.weights[ui];
-        for k in 0..8 {
-            let wk = ws[k];
-            if wk == NO_EDGE {
-                continue;
-            }
-            let v = (ui as isize + offsets[k]) as usize;
-            let nd = du + wk;
-            if nd < map.dist[v] {
-                map.dist[v] = nd;
-                map.parent[v] = u;
-                queue.push_or_decrease(v as u32, nd);
-            }
-        }
+        relax8(queue, map, u, du);
         let mut b = graph.bridge_head[ui];
         while b != NO_BRIDGE {
             let br = graph.bridges[b as usize];
@@ -687,21 +821,27 @@ mod tests {
         /// grid graphs (random weights over a 1:40 range, holes, bridges).
         #[test]
         fn buckets_match_radix_heap_on_grids(w in 3usize..40, h in 3usize..30, seed in any::<u64>(),
-                                              holes in 0u64..4, bridges in 0usize..6) {
+                                              holes in 0u64..4, bridges in 0usize..6,
+                                              border in any::<bool>()) {
             let mut s = seed | 1;
             let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
             let mut g = Graph::new(w, h);
-            g.roi = crate::preprocess::Roi { x0: 1, y0: 1, x1: w - 1, y1: h - 1 };
+            // With `border`, the graph reaches the image's edges (the vectorised
+            // relaxation's scalar fallback for the first and last rows).
+            let b = usize::from(!border);
+            g.roi = crate::preprocess::Roi { x0: b, y0: b, x1: w - b, y1: h - b };
             let (mut lo, mut hi, mut edges) = (f32::INFINITY, 0.0f32, 0);
-            for y in 1..h - 1 {
-                for x in 1..w - 1 {
+            for y in b..h - b {
+                for x in b..w - b {
                     let i = y * w + x;
                     for k in 0..4 {
                         // Each undirected edge once, from its lower-index end.
                         let k = [4usize, 5, 6, 7][k];
+                        let (dx, dy) = crate::graph::NEIGHBOURS[k];
+                        let (jx, jy) = (x as isize + dx, y as isize + dy);
+                        if jx < b as isize || jy < b as isize || jx >= (w - b) as isize
+                            || jy >= (h - b) as isize { continue; }
                         let j = g.neighbour(i, k);
-                        let (jx, jy) = (j % w, j / w);
-                        if jx < 1 || jy < 1 || jx >= w - 1 || jy >= h - 1 { continue; }
                         if holes > 0 && rnd() % (8 - holes) == 0 { continue; }
                         let wt = 0.001 + (rnd() % 40_000) as f32 * 1e-6;
                         g.weights[i][k] = wt;
@@ -725,8 +865,16 @@ mod tests {
             geodesic_grid(&g, src, &mut heap, &mut want);
             let mut q = BucketQueue::new(w * h);
             let mut got = GeodesicMap::new(w * h);
+            // The bucket queue's plain loop: the vectorised one matches it in
+            // everything (distances, parents, settling order).
+            let mut plain = GeodesicMap::new(w * h);
+            prop_assert!(q.reset(g.weight_range.0, g.weight_range.1));
+            dijkstra_grid(&g, src, &mut q, &mut plain);
             for _ in 0..2 {
                 geodesic_fast(&g, src, &mut q, &mut heap, &mut got);
+                prop_assert_eq!(&got.parent[..], &plain.parent[..]);
+                prop_assert_eq!(got.reached(), plain.reached());
+                prop_assert_eq!(&got.block_max[..got.blocks], &plain.block_max[..plain.blocks]);
                 let a: Vec<u32> = got.dist.iter().map(|d| d.to_bits()).collect();
                 let b: Vec<u32> = want.dist.iter().map(|d| d.to_bits()).collect();
                 prop_assert_eq!(a, b);

@@ -600,18 +600,85 @@ pub fn affine_register_cost(
     init: (f32, f32),
     iterations: usize,
 ) -> Option<(Affine, f64)> {
-    affine_register_within(i0, i1, width, roi, roi, inside, init, iterations)
+    let mut part = PartPixels::with_capacity(roi.area());
+    part.gather(width, roi, roi, inside);
+    affine_register_part(i0, i1, width, roi, &part, init, iterations)
 }
 
-/// [`affine_register_cost`] for a part known to lie inside `bounds` (no pixel
-/// outside it is `inside`): only that box is scanned, with the same result.
-pub fn affine_register_within(
+/// The pixels of one part of an image region (a limb's half), gathered once in
+/// raster order for [`affine_register_part`], which then visits only them (instead
+/// of testing every pixel of the region in each of its passes). Capacity fixed at
+/// construction (and kept by `clone`).
+#[derive(Debug, Default)]
+pub struct PartPixels {
+    index: Vec<u32>,
+    xy: Vec<[f32; 2]>,
+    sum: [f64; 2],
+}
+
+impl Clone for PartPixels {
+    fn clone(&self) -> Self {
+        // `Vec::clone` keeps only the length: a cloned tracker would allocate.
+        let mut c = PartPixels::with_capacity(self.index.capacity());
+        c.index.extend_from_slice(&self.index);
+        c.xy.extend_from_slice(&self.xy);
+        c.sum = self.sum;
+        c
+    }
+}
+
+impl PartPixels {
+    /// Room for `n` pixels (a frame's).
+    pub fn with_capacity(n: usize) -> Self {
+        PartPixels {
+            index: Vec::with_capacity(n),
+            xy: Vec::with_capacity(n),
+            sum: [0.0; 2],
+        }
+    }
+
+    /// Number of pixels gathered.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// True when none.
+    pub fn is_empty(&self) -> bool {
+        self.index.is_empty()
+    }
+
+    /// Gathers the pixels of `roi`'s interior (its one-pixel border left out) that
+    /// lie inside `bounds` and are `inside`, in raster order.
+    pub fn gather(&mut self, width: usize, roi: Roi, bounds: Roi, inside: impl Fn(usize) -> bool) {
+        self.index.clear();
+        self.xy.clear();
+        self.sum = [0.0; 2];
+        if roi.x1 < roi.x0 + 3 || roi.y1 < roi.y0 + 3 {
+            return;
+        }
+        let (x0, y0) = ((roi.x0 + 1).max(bounds.x0), (roi.y0 + 1).max(bounds.y0));
+        let (x1, y1) = ((roi.x1 - 1).min(bounds.x1), (roi.y1 - 1).min(bounds.y1));
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let i = y * width + x;
+                if inside(i) {
+                    self.sum[0] += x as f64;
+                    self.sum[1] += y as f64;
+                    self.index.push(i as u32);
+                    self.xy.push([x as f32, y as f32]);
+                }
+            }
+        }
+    }
+}
+
+/// [`affine_register_cost`] over the pixels of `part` (gathered from `roi`).
+pub fn affine_register_part(
     i0: &[f32],
     i1: &[f32],
     width: usize,
     roi: Roi,
-    bounds: Roi,
-    inside: impl Fn(usize) -> bool,
+    part: &PartPixels,
     init: (f32, f32),
     iterations: usize,
 ) -> Option<(Affine, f64)> {
@@ -619,30 +686,11 @@ pub fn affine_register_within(
     if roi.x1 < roi.x0 + 3 || roi.y1 < roi.y0 + 3 {
         return None;
     }
-    // The pixels scanned: the region's interior, within `bounds`.
-    let scan = Roi {
-        x0: (roi.x0 + 1).max(bounds.x0),
-        y0: (roi.y0 + 1).max(bounds.y0),
-        x1: (roi.x1 - 1).min(bounds.x1),
-        y1: (roi.y1 - 1).min(bounds.y1),
-    };
-    if scan.x1 <= scan.x0 || scan.y1 <= scan.y0 {
-        return None;
-    }
-    // Centre and count.
-    let (mut cx, mut cy, mut n) = (0.0f64, 0.0f64, 0usize);
-    for y in scan.y0..scan.y1 {
-        for x in scan.x0..scan.x1 {
-            if inside(y * w + x) {
-                cx += x as f64;
-                cy += y as f64;
-                n += 1;
-            }
-        }
-    }
+    let n = part.len();
     if n < 30 {
         return None;
     }
+    let [cx, cy] = part.sum;
     let c = [(cx / n as f64) as f32, (cy / n as f64) as f32];
     let mut a = Affine {
         p: [init.0, 0.0, 0.0, init.1, 0.0, 0.0],
@@ -664,31 +712,22 @@ pub fn affine_register_within(
         t * (1.0 - ay) + b * ay
     };
     let huber = 0.03f32;
-    // Calls `f(i, x, y, sx, sy)` for every pixel inside whose warped position
+    // Calls `f(i, x, y, sx, sy)` for every pixel of the part whose warped position
     // (sx, sy) stays where the images can be sampled (generic, so that `f` is
-    // inlined into the scan).
+    // inlined into the loop).
     #[inline(always)]
     fn each_in(
-        scan: Roi,
-        w: usize,
-        inside: &impl Fn(usize) -> bool,
+        part: &PartPixels,
         bounds: [f32; 4],
         a: &Affine,
         mut f: impl FnMut(usize, f32, f32, f32, f32),
     ) {
         let [xmin, ymin, xmax, ymax] = bounds;
-        for y in scan.y0..scan.y1 {
-            for x in scan.x0..scan.x1 {
-                let i = y * w + x;
-                if !inside(i) {
-                    continue;
-                }
-                let (xf, yf) = (x as f32, y as f32);
-                let (dx, dy) = a.displacement(xf, yf);
-                let (sx, sy) = (xf + dx, yf + dy);
-                if sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax {
-                    f(i, xf, yf, sx, sy);
-                }
+        for (&i, &[xf, yf]) in part.index.iter().zip(&part.xy) {
+            let (dx, dy) = a.displacement(xf, yf);
+            let (sx, sy) = (xf + dx, yf + dy);
+            if sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax {
+                f(i as usize, xf, yf, sx, sy);
             }
         }
     }
@@ -696,7 +735,7 @@ pub fn affine_register_within(
     let cost_of = |a: &Affine| -> (f64, usize) {
         let mut cost = 0.0f64;
         let mut m = 0;
-        each_in(scan, w, &inside, sb, a, |i, _, _, sx, sy| {
+        each_in(part, sb, a, |i, _, _, sx, sy| {
             let r = (sample(i1, sx, sy) - i0[i]).abs();
             cost += if r <= huber {
                 0.5 * (r * r) as f64
@@ -713,7 +752,7 @@ pub fn affine_register_within(
         let mut hm = [[0.0f64; 6]; 6];
         let mut g = [0.0f64; 6];
         let mut m = 0;
-        each_in(scan, w, &inside, sb, &a, |i, x, y, sx, sy| {
+        each_in(part, sb, &a, |i, x, y, sx, sy| {
             let r = sample(i1, sx, sy) - i0[i];
             let gx = 0.5 * (sample(i1, sx + 1.0, sy) - sample(i1, sx - 1.0, sy));
             let gy = 0.5 * (sample(i1, sx, sy + 1.0) - sample(i1, sx, sy - 1.0));
@@ -1099,9 +1138,11 @@ mod tests {
         let (ex, ey) = a.displacement(cx, cy);
         println!("affine {:?}", a.p);
         assert!((ex - dx).abs() < 0.1 && (ey - dy).abs() < 0.1, "{ex} {ey}");
-        // Scanning only the part's box gives the same fit, bit for bit (also a box
-        // reaching past the region, and one cutting through the part).
+        // Gathering the part's pixels from its box only gives the same fit, bit
+        // for bit (also a box reaching past the region; not one cutting through
+        // the part).
         let full = affine_register_cost(&i0, &i1, w, roi, inside, (2.0, -1.0), 30);
+        let mut part = PartPixels::with_capacity(w * h);
         for (b, same) in [
             (
                 Roi {
@@ -1131,7 +1172,8 @@ mod tests {
                 false,
             ),
         ] {
-            let within = affine_register_within(&i0, &i1, w, roi, b, inside, (2.0, -1.0), 30);
+            part.gather(w, roi, b, inside);
+            let within = affine_register_part(&i0, &i1, w, roi, &part, (2.0, -1.0), 30);
             assert_eq!(within == full, same, "{b:?}");
         }
     }

@@ -287,6 +287,8 @@ pub struct Tracker {
     source_cur: FlowSource,
     scale16: Option<f32>,
     pyramid: FlowPyramid,
+    /// The pixels of the limb half being registered (affine refinement).
+    part_pixels: crate::flow::PartPixels,
     maps: SegmentMaps,
     flow_us: u32,
     flow_frames: u64,
@@ -468,6 +470,7 @@ impl Tracker {
             source_cur: FlowSource::None,
             scale16: None,
             pyramid: FlowPyramid::new(w, h, config.occlusion.flow.levels.clamp(1, 8)),
+            part_pixels: crate::flow::PartPixels::with_capacity(w * h),
             maps: SegmentMaps::new(w, h),
             flow_us: 0,
             flow_frames: 0,
@@ -1396,12 +1399,13 @@ impl Tracker {
             // farther than the pyramid reaches); the better fit wins.
             let mv = self.tip_motion[k];
             let mut best: Option<(crate::flow::Affine, f64)> = None;
+            self.part_pixels.gather(w, roi, map.bbox, inside);
             for init in [mean, (mv[0], mv[1])] {
                 if best.is_some() && (init.0 - mean.0).abs() + (init.1 - mean.1).abs() < 1.0 {
                     continue;
                 }
                 let r =
-                    crate::flow::affine_register_within(i0, i1, w, roi, map.bbox, inside, init, 15);
+                    crate::flow::affine_register_part(i0, i1, w, roi, &self.part_pixels, init, 15);
                 if let Some(r) = r {
                     if best.map(|b| r.1 < b.1).unwrap_or(true) {
                         best = Some(r);

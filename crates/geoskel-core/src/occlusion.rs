@@ -140,9 +140,9 @@ pub fn gray_into(
     if depth_weight > 0.0 && source != FlowSource::Depth {
         let far = 4.0;
         for y in roi.y0..roi.y1 {
-            for x in roi.x0..roi.x1 {
-                let d = fg.depth_m[y * w + x];
-                out[y * w + x] += depth_weight * if d > 0.0 { d.min(far) } else { far };
+            let r = y * w + roi.x0..y * w + roi.x1;
+            for (o, &d) in out[r.clone()].iter_mut().zip(&fg.depth_m[r]) {
+                *o += depth_weight * if d > 0.0 { d.min(far) } else { far };
             }
         }
     }
@@ -160,18 +160,20 @@ fn gray_only(
     match intensity {
         Some(Intensity::Gray8(v)) => {
             for y in roi.y0..roi.y1 {
-                for x in roi.x0..roi.x1 {
-                    out[y * w + x] = v[y * w + x] as f32 * (1.0 / 255.0);
+                let r = y * w + roi.x0..y * w + roi.x1;
+                for (o, &g) in out[r.clone()].iter_mut().zip(&v[r]) {
+                    *o = g as f32 * (1.0 / 255.0);
                 }
             }
             FlowSource::Gray8
         }
         Some(Intensity::Rgb8(v)) => {
             for y in roi.y0..roi.y1 {
-                for x in roi.x0..roi.x1 {
-                    let i = y * w + x;
-                    let (r, g, b) = (v[3 * i] as f32, v[3 * i + 1] as f32, v[3 * i + 2] as f32);
-                    out[i] = (0.299 * r + 0.587 * g + 0.114 * b) * (1.0 / 255.0);
+                let (a, b) = (y * w + roi.x0, y * w + roi.x1);
+                let rgb = v[3 * a..3 * b].chunks_exact(3);
+                for (o, c) in out[a..b].iter_mut().zip(rgb) {
+                    let (r, g, b) = (c[0] as f32, c[1] as f32, c[2] as f32);
+                    *o = (0.299 * r + 0.587 * g + 0.114 * b) * (1.0 / 255.0);
                 }
             }
             FlowSource::Rgb8
@@ -187,17 +189,18 @@ fn gray_only(
                 1.0 / (m.max(1) as f32)
             });
             for y in roi.y0..roi.y1 {
-                for x in roi.x0..roi.x1 {
-                    out[y * w + x] = (v[y * w + x] as f32 * s).min(1.0);
+                let r = y * w + roi.x0..y * w + roi.x1;
+                for (o, &g) in out[r.clone()].iter_mut().zip(&v[r]) {
+                    *o = (g as f32 * s).min(1.0);
                 }
             }
             FlowSource::Gray16
         }
         None => {
             for y in roi.y0..roi.y1 {
-                for x in roi.x0..roi.x1 {
-                    let d = fg.depth_m[y * w + x];
-                    out[y * w + x] = if d > 0.0 { (0.25 * d).min(1.0) } else { 1.0 };
+                let r = y * w + roi.x0..y * w + roi.x1;
+                for (o, &d) in out[r.clone()].iter_mut().zip(&fg.depth_m[r]) {
+                    *o = if d > 0.0 { (0.25 * d).min(1.0) } else { 1.0 };
                 }
             }
             FlowSource::Depth

@@ -231,7 +231,9 @@ impl BucketQueue {
 
     #[inline]
     fn bucket(&self, d: f32) -> usize {
-        ((d * self.inv_width) as usize).max(self.cur)
+        // Through u32: one conversion instruction (distances over the bucket width
+        // stay far below 2³²).
+        ((d * self.inv_width) as u32 as usize).max(self.cur)
     }
 
     /// Inserts `node` at distance `d`, or moves it there if it is queued already
@@ -502,6 +504,8 @@ fn dijkstra_run<Q: PixelQueue>(
     queue.push_or_decrease(source as u32, 0.0);
     let mut far = 0.0f32;
     let mut near = f32::INFINITY;
+    // Most frames have no bridges: their per-pixel heads are not even read.
+    let bridged = graph.bridge_count() > 0;
     while let Some(u) = queue.pop() {
         // The nodes popped next: their edges fetched while this one is relaxed.
         #[cfg(target_arch = "x86_64")]
@@ -526,6 +530,9 @@ fn dijkstra_run<Q: PixelQueue>(
             near = f32::INFINITY;
         }
         relax8(queue, map, u, du);
+        if !bridged {
+            continue;
+        }
         let mut b = graph.bridge_head[ui];
         while b != NO_BRIDGE {
             let br = graph.bridges[b as usize];

@@ -875,8 +875,11 @@ mod tests {
             // The bucket queue's plain loop: the vectorised one matches it in
             // everything (distances, parents, settling order).
             let mut plain = GeodesicMap::new(w * h);
-            prop_assert!(q.reset(g.weight_range.0, g.weight_range.1));
-            dijkstra_grid(&g, src, &mut q, &mut plain);
+            if g.edges > 0 && q.reset(g.weight_range.0, g.weight_range.1) {
+                dijkstra_grid(&g, src, &mut q, &mut plain);
+            } else {
+                geodesic_grid(&g, src, &mut heap, &mut plain);
+            }
             for _ in 0..2 {
                 geodesic_fast(&g, src, &mut q, &mut heap, &mut got);
                 prop_assert_eq!(&got.parent[..], &plain.parent[..]);

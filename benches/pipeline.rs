@@ -129,9 +129,19 @@ fn median(c: &mut Criterion) {
 }
 
 fn graph_and_geodesic(c: &mut Criterion) {
+    use geoskel_benches::prepare_scene;
+    use geoskel_core::synth::{BodyShape, Motion, Scene};
     let mut g = c.benchmark_group("geodesic");
-    for profile in CameraProfile::ALL {
-        let p = prepare(profile, 1);
+    // Both profiles' waving person, and the Kinect one at 2 m (the issue's
+    // 50,000-node frame: about 48,000 foreground pixels).
+    let mut near = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
+    near.distance_m = 2.0;
+    let cases = [
+        (prepare(CameraProfile::Kinect, 1), "kinect"),
+        (prepare(CameraProfile::Tof, 1), "tof"),
+        (prepare_scene(near, 1), "kinect_2m"),
+    ];
+    for (p, name) in &cases {
         let t = &p.tracker;
         let fg = t.foreground();
         let n = fg.width * fg.height;
@@ -139,23 +149,22 @@ fn graph_and_geodesic(c: &mut Criterion) {
         g.throughput(Throughput::Elements(fg.count as u64));
         let mut graph = Graph::new(fg.width, fg.height);
         let inv_f = 1.0 / t.camera().fx.min(t.camera().fy) as f32;
-        g.bench_function(BenchmarkId::new("graph", profile.name()), |b| {
+        g.bench_function(BenchmarkId::new("graph", *name), |b| {
             b.iter(|| build_graph(&t.config().graph, black_box(fg), inv_f, &mut graph))
         });
         let mut heap = RadixHeap::new(n);
         let mut map = GeodesicMap::new(n);
-        g.bench_function(BenchmarkId::new("radix_heap", profile.name()), |b| {
+        g.bench_function(BenchmarkId::new("radix_heap", *name), |b| {
             b.iter(|| geodesic_grid(black_box(&graph), src, &mut heap, &mut map))
         });
         let mut queue = BucketQueue::new(n);
-        g.bench_function(BenchmarkId::new("bucket_queue", profile.name()), |b| {
+        g.bench_function(BenchmarkId::new("bucket_queue", *name), |b| {
             b.iter(|| geodesic_fast(black_box(&graph), src, &mut queue, &mut heap, &mut map))
         });
         let csr = Csr::from_grid(&graph);
-        g.bench_function(
-            BenchmarkId::new("binary_heap_reference", profile.name()),
-            |b| b.iter(|| reference::dijkstra(black_box(&csr), src)),
-        );
+        g.bench_function(BenchmarkId::new("binary_heap_reference", *name), |b| {
+            b.iter(|| reference::dijkstra(black_box(&csr), src))
+        });
     }
     g.finish();
 }

@@ -64,7 +64,11 @@ fn full_frame(c: &mut Criterion) {
         ("kinect_2m", near(Motion::HandFront)),
         (
             "tof",
-            Scene::new(CameraProfile::Tof, BodyShape::AVERAGE, Motion::HandFront),
+            Scene::new(
+                CameraProfile::TimeOfFlight,
+                BodyShape::AVERAGE,
+                Motion::HandFront,
+            ),
         ),
     ] {
         let o = prepare_occluded(scene, 30);
@@ -138,7 +142,7 @@ fn graph_and_geodesic(c: &mut Criterion) {
     near.distance_m = 2.0;
     let cases = [
         (prepare(CameraProfile::Kinect, 1), "kinect"),
-        (prepare(CameraProfile::Tof, 1), "tof"),
+        (prepare(CameraProfile::TimeOfFlight, 1), "tof"),
         (prepare_scene(near, 1), "kinect_2m"),
     ];
     for (p, name) in &cases {

@@ -6,6 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root="$PWD"
 cargo test --release --workspace
+# The criterion benchmarks and the timing examples are not run here (speed is
+# measured, not asserted), but they must build.
+cargo build --release -p geoskel-benches --benches --examples
 
 echo "== Python: a fresh venv, pip install ./crates/geoskel-py"
 venv="$root/target/venv"

@@ -13,13 +13,27 @@ use geoskel_core::Pose;
 use std::hint::black_box;
 
 fn full_frame(c: &mut Criterion) {
+    use geoskel_benches::{prepare_occluded, prepare_scene};
+    use geoskel_core::synth::{BodyShape, Motion, Scene};
     let mut g = c.benchmark_group("frame");
-    for profile in CameraProfile::ALL {
-        let mut p = prepare(profile, 8);
+    // Both profiles' waving person, and the case: a person at about 2 m
+    // (Kinect, about 48,000 foreground pixels); then the frames where a hand lost in
+    // front of the body is carried by the flow.
+    let near = |motion| {
+        let mut s = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, motion);
+        s.distance_m = 2.0;
+        s
+    };
+    let cases = [
+        (prepare(CameraProfile::Kinect, 8), "kinect"),
+        (prepare(CameraProfile::TimeOfFlight, 8), "tof"),
+        (prepare_scene(near(Motion::Wave), 8), "kinect_2m"),
+    ];
+    let mut pose = Pose::default();
+    for (mut p, name) in cases {
         g.throughput(Throughput::Elements(p.foreground as u64));
-        let mut pose = Pose::default();
         let mut i = 0;
-        g.bench_function(BenchmarkId::new("track", profile.name()), |b| {
+        g.bench_function(BenchmarkId::new("track", name), |b| {
             b.iter(|| {
                 i = (i + 1) % p.frames.len();
                 p.tracker
@@ -33,33 +47,6 @@ fn full_frame(c: &mut Criterion) {
             })
         });
     }
-    // The case: a person at about 2 m (Kinect, about 48,000 foreground
-    // pixels), without occlusion and in the frames where a hand lost in front of the
-    // body is carried by the flow (each timed on the tracker as it was before it).
-    use geoskel_benches::{prepare_occluded, prepare_scene};
-    use geoskel_core::synth::{BodyShape, Motion, Scene};
-    let near = |motion| {
-        let mut s = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, motion);
-        s.distance_m = 2.0;
-        s
-    };
-    let mut p = prepare_scene(near(Motion::Wave), 8);
-    g.throughput(Throughput::Elements(p.foreground as u64));
-    let mut pose = Pose::default();
-    let mut i = 0;
-    g.bench_function(BenchmarkId::new("track", "kinect_2m"), |b| {
-        b.iter(|| {
-            i = (i + 1) % p.frames.len();
-            p.tracker
-                .track(
-                    black_box(&p.frames[i]),
-                    None,
-                    i as i64 * 33_333_333,
-                    &mut pose,
-                )
-                .unwrap();
-        })
-    });
     for (name, scene) in [
         ("kinect_2m", near(Motion::HandFront)),
         (

@@ -550,6 +550,192 @@ fn dijkstra_run<Q: PixelQueue>(
     map.blocks = map.settled / BLOCK;
 }
 
+/// Brings `map`, a finished run on `graph`, up to date after the graph changed:
+/// bridges added from index `first_bridge` of its bridge list on (a pair per
+/// bridge, as [`Graph::add_bridge`] stores them) and grid edges removed by
+/// [`Graph::cut`] (the graph's log of them). The pixels whose shortest path ran
+/// over a removed edge (the subtrees below them) lose their distances; they, the
+/// parts newly joined by the bridges and the pixels a bridge brings nearer are
+/// settled again by Dijkstra, started from their neighbours that kept their
+/// distances. The distances are those of a run from scratch on the changed graph,
+/// bit for bit (each pixel's distance is the least `d(u) + w` over its edges: the
+/// same sums); the pixels settled again move to the end of the settling order,
+/// which stays a topological order of the tree, and the order's block summaries
+/// are recomputed. Where equal sums tie, a parent may differ from a run from
+/// scratch. Returns false, leaving `map` as it was, when the graph's log of cuts
+/// overflowed (a run from scratch is then needed).
+pub fn geodesic_update(
+    graph: &Graph,
+    first_bridge: usize,
+    heap: &mut RadixHeap,
+    map: &mut GeodesicMap,
+) -> bool {
+    debug_assert!(first_bridge % 2 == 0);
+    let Some(cuts) = graph.cuts() else {
+        return false;
+    };
+    heap.reset_floor();
+    map.stamp = map.stamp.wrapping_add(1);
+    if map.stamp == 0 {
+        map.mark.fill(0);
+        map.stamp = 1;
+    }
+    let stamp = map.stamp;
+    let old = map.settled;
+    // `mark[v] == stamp`: v is settled anew (lost its distance, newly reached, or
+    // brought nearer) and goes to the end of the order when popped.
+    // The pixels hanging on a removed edge, then everything below them in the
+    // tree (children found as the neighbours, by edge or bridge, whose parent is
+    // the pixel; a child by a removed edge is one of the first).
+    let mut lost = 0;
+    for (i, k) in cuts {
+        let j = graph.neighbour(i, k);
+        for (p, c) in [(i, j), (j, i)] {
+            if map.parent[c] as usize == p && map.dist[c].is_finite() && map.mark[c] != stamp {
+                map.mark[c] = stamp;
+                map.stack[lost] = c as u32;
+                lost += 1;
+            }
+        }
+    }
+    let mut head = 0;
+    while head < lost {
+        let u = map.stack[head] as usize;
+        head += 1;
+        let ws = &graph.weights[u];
+        for k in 0..8 {
+            if ws[k] == NO_EDGE {
+                continue;
+            }
+            let v = graph.neighbour(u, k);
+            if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
+                map.mark[v] = stamp;
+                map.stack[lost] = v as u32;
+                lost += 1;
+            }
+        }
+        let mut b = graph.bridge_head[u];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            let v = br.to as usize;
+            if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
+                map.mark[v] = stamp;
+                map.stack[lost] = v as u32;
+                lost += 1;
+            }
+            b = br.next;
+        }
+    }
+    if lost > 0 {
+        for &v in &map.stack[..lost] {
+            map.dist[v as usize] = f32::INFINITY;
+        }
+        // Each lost pixel from its neighbours that kept their distances.
+        for n in 0..lost {
+            let v = map.stack[n] as usize;
+            let ws = &graph.weights[v];
+            for k in 0..8 {
+                let wk = ws[k];
+                if wk == NO_EDGE {
+                    continue;
+                }
+                let u = graph.neighbour(v, k);
+                let nd = map.dist[u] + wk;
+                if map.mark[u] != stamp && nd < map.dist[v] {
+                    map.dist[v] = nd;
+                    map.parent[v] = u as u32;
+                }
+            }
+            let mut b = graph.bridge_head[v];
+            while b != NO_BRIDGE {
+                let br = graph.bridges[b as usize];
+                let u = br.to as usize;
+                let nd = map.dist[u] + br.weight;
+                if map.mark[u] != stamp && nd < map.dist[v] {
+                    map.dist[v] = nd;
+                    map.parent[v] = u as u32;
+                }
+                b = br.next;
+            }
+            if map.dist[v].is_finite() {
+                heap.push_or_decrease(v as u32, map.dist[v].to_bits());
+            }
+        }
+        // The order without them.
+        let mut kept = 0;
+        for i in 0..old {
+            let v = map.order[i];
+            if map.mark[v as usize] != stamp {
+                map.order[kept] = v;
+                kept += 1;
+            }
+        }
+        map.settled = kept;
+    }
+    let kept = map.settled;
+    let mut nearer = false;
+    let mut relax = |map: &mut GeodesicMap, heap: &mut RadixHeap, u: u32, v: usize, nd: f32| {
+        if nd < map.dist[v] {
+            if map.mark[v] != stamp {
+                // Newly reached, or a kept pixel brought nearer (still in the
+                // order: moved to its end below).
+                nearer |= map.dist[v].is_finite();
+                map.mark[v] = stamp;
+            }
+            map.dist[v] = nd;
+            map.parent[v] = u;
+            heap.push_or_decrease(v as u32, nd.to_bits());
+        }
+    };
+    let new = &graph.bridges[first_bridge.min(graph.bridges.len())..];
+    for pair in new.chunks_exact(2) {
+        let (a, b) = (pair[1].to as usize, pair[0].to as usize);
+        let w = pair[0].weight;
+        for (u, v) in [(a, b), (b, a)] {
+            let du = map.dist[u];
+            if du.is_finite() {
+                relax(map, heap, u as u32, v, du + w);
+            }
+        }
+    }
+    while let Some((u, _)) = heap.pop() {
+        let ui = u as usize;
+        map.order[map.settled] = u;
+        map.settled += 1;
+        let du = map.dist[ui];
+        let ws = &graph.weights[ui];
+        for k in 0..8 {
+            let wk = ws[k];
+            if wk == NO_EDGE {
+                continue;
+            }
+            let v = (ui as isize + graph.offsets[k]) as usize;
+            relax(map, heap, u, v, du + wk);
+        }
+        let mut b = graph.bridge_head[ui];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            relax(map, heap, u, br.to as usize, du + br.weight);
+            b = br.next;
+        }
+    }
+    if nearer {
+        // Kept pixels brought nearer are in the order twice: drop the first.
+        let mut n = 0;
+        for i in 0..map.settled {
+            let v = map.order[i];
+            if i >= kept || map.mark[v as usize] != stamp {
+                map.order[n] = v;
+                n += 1;
+            }
+        }
+        map.settled = n;
+    }
+    // A pixel settled anew can lower the summaries of the blocks it left.
+    map.summarise_from(if lost > 0 || nearer { 0 } else { old });
+    true
+}
+
 /// Distances and the shortest-path tree of one Dijkstra run on the pixel grid.
 #[derive(Debug, Clone)]
 pub struct GeodesicMap {
@@ -570,6 +756,11 @@ pub struct GeodesicMap {
     /// `block_min[b]`: the smallest distance among `order[b × BLOCK..(b + 1) × BLOCK]`.
     block_min: Vec<f32>,
     blocks: usize,
+    /// Per pixel, the stamp of the last [`geodesic_update`] that settled it anew.
+    mark: Vec<u32>,
+    stamp: u32,
+    /// Scratch of [`geodesic_update`]: the pixels that lost their distances.
+    stack: Vec<u32>,
 }
 
 /// Settled pixels per entry of [`GeodesicMap`]'s running maxima.
@@ -581,12 +772,17 @@ impl GeodesicMap {
         GeodesicMap {
             dist: vec![f32::INFINITY; n],
             parent: vec![0; n],
-            order: vec![0; n],
+            // Twice: an update appends pixels brought nearer before it drops
+            // their old places.
+            order: vec![0; 2 * n],
             settled: 0,
             far: 0.0,
             block_max: vec![0.0; n / BLOCK + 1],
             block_min: vec![0.0; n / BLOCK + 1],
             blocks: 0,
+            mark: vec![0; n],
+            stamp: 0,
+            stack: vec![0; n],
         }
     }
 
@@ -594,6 +790,30 @@ impl GeodesicMap {
     pub fn clear(&mut self) {
         self.settled = 0;
         self.blocks = 0;
+    }
+
+    /// Recomputes `far` and the block summaries of the settling order from
+    /// position `start` on (the ones before are kept).
+    fn summarise_from(&mut self, start: usize) {
+        let first = (start / BLOCK).min(self.blocks);
+        let mut far = if first == 0 {
+            0.0f32
+        } else {
+            self.block_max[first - 1]
+        };
+        let mut near = f32::INFINITY;
+        for i in first * BLOCK..self.settled {
+            let d = self.dist[self.order[i] as usize];
+            far = far.max(d);
+            near = near.min(d);
+            if (i + 1) % BLOCK == 0 {
+                self.block_max[i / BLOCK] = far;
+                self.block_min[i / BLOCK] = near;
+                near = f32::INFINITY;
+            }
+        }
+        self.far = far;
+        self.blocks = self.settled / BLOCK;
     }
 
     /// A head of [`Self::reached`] that holds every reached pixel nearer than
@@ -806,6 +1026,68 @@ mod tests {
         csr
     }
 
+    /// A `w × h` grid graph with random weights over a 1:40 range, a share of its
+    /// edges (growing with `holes`, 0..4) missing; with `border`, reaching the
+    /// image's edges (the vectorised relaxation's scalar fallback for the first and
+    /// last rows).
+    fn random_grid(
+        w: usize,
+        h: usize,
+        holes: u64,
+        border: bool,
+        rnd: &mut impl FnMut() -> u64,
+    ) -> Graph {
+        let mut g = Graph::new(w, h);
+        let b = usize::from(!border);
+        g.roi = crate::preprocess::Roi {
+            x0: b,
+            y0: b,
+            x1: w - b,
+            y1: h - b,
+        };
+        let (mut lo, mut hi, mut edges) = (f32::INFINITY, 0.0f32, 0);
+        for y in b..h - b {
+            for x in b..w - b {
+                let i = y * w + x;
+                for k in 0..4 {
+                    // Each undirected edge once, from its lower-index end.
+                    let k = [4usize, 5, 6, 7][k];
+                    let (dx, dy) = crate::graph::NEIGHBOURS[k];
+                    let (jx, jy) = (x as isize + dx, y as isize + dy);
+                    if jx < b as isize
+                        || jy < b as isize
+                        || jx >= (w - b) as isize
+                        || jy >= (h - b) as isize
+                    {
+                        continue;
+                    }
+                    let j = g.neighbour(i, k);
+                    if holes > 0 && rnd() % (8 - holes) == 0 {
+                        continue;
+                    }
+                    let wt = 0.001 + (rnd() % 40_000) as f32 * 1e-6;
+                    g.weights[i][k] = wt;
+                    g.weights[j][7 - k] = wt;
+                    lo = lo.min(wt);
+                    hi = hi.max(wt);
+                    edges += 2;
+                }
+            }
+        }
+        g.edges = edges;
+        g.weight_range = (lo, hi);
+        g
+    }
+
+    /// A random bridge between two interior pixels of a `w × h` grid.
+    fn random_bridge(g: &mut Graph, w: usize, h: usize, rnd: &mut impl FnMut() -> u64) {
+        let a = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+        let b = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+        if a != b {
+            g.add_bridge(a, b, 0.002 + (rnd() % 1000) as f32 * 1e-4);
+        }
+    }
+
     proptest! {
         #[test]
         fn radix_matches_binary_heap_on_random_graphs(n in 1usize..300, density in 0usize..6,
@@ -832,39 +1114,9 @@ mod tests {
                                               border in any::<bool>()) {
             let mut s = seed | 1;
             let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
-            let mut g = Graph::new(w, h);
-            // With `border`, the graph reaches the image's edges (the vectorised
-            // relaxation's scalar fallback for the first and last rows).
-            let b = usize::from(!border);
-            g.roi = crate::preprocess::Roi { x0: b, y0: b, x1: w - b, y1: h - b };
-            let (mut lo, mut hi, mut edges) = (f32::INFINITY, 0.0f32, 0);
-            for y in b..h - b {
-                for x in b..w - b {
-                    let i = y * w + x;
-                    for k in 0..4 {
-                        // Each undirected edge once, from its lower-index end.
-                        let k = [4usize, 5, 6, 7][k];
-                        let (dx, dy) = crate::graph::NEIGHBOURS[k];
-                        let (jx, jy) = (x as isize + dx, y as isize + dy);
-                        if jx < b as isize || jy < b as isize || jx >= (w - b) as isize
-                            || jy >= (h - b) as isize { continue; }
-                        let j = g.neighbour(i, k);
-                        if holes > 0 && rnd() % (8 - holes) == 0 { continue; }
-                        let wt = 0.001 + (rnd() % 40_000) as f32 * 1e-6;
-                        g.weights[i][k] = wt;
-                        g.weights[j][7 - k] = wt;
-                        lo = lo.min(wt);
-                        hi = hi.max(wt);
-                        edges += 2;
-                    }
-                }
-            }
-            g.edges = edges;
-            g.weight_range = (lo, hi);
+            let mut g = random_grid(w, h, holes, border, &mut rnd);
             for _ in 0..bridges {
-                let a = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
-                let b = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
-                if a != b { g.add_bridge(a, b, 0.002 + (rnd() % 1000) as f32 * 1e-4); }
+                random_bridge(&mut g, w, h, &mut rnd);
             }
             let src = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
             let mut heap = RadixHeap::new(w * h);
@@ -921,6 +1173,102 @@ mod tests {
                     if map.reached().len() > 4 * BLOCK {
                         prop_assert!(tail.len() < map.reached().len(), "{} skips nothing", name);
                     }
+                }
+            }
+        }
+
+
+        /// Bridges added and grid edges removed after a run, and the run brought
+        /// up to date (`geodesic_update`, three times in a row, as the islands'
+        /// rounds and then the occlusion stage's cuts do) give the distances of a
+        /// run from scratch bit for bit, the same reached pixels, a shortest-path
+        /// tree whose settling order stays topological, and block summaries that
+        /// still bound that order (on grids with holes, so that bridges join
+        /// unreached parts and open shortcuts between reached ones, and cuts part
+        /// subtrees or leave pixels unreachable).
+        #[test]
+        fn updating_after_bridges_and_cuts_matches_a_fresh_run(w in 3usize..40, h in 3usize..30,
+                                                               seed in any::<u64>(), holes in 0u64..4,
+                                                               first in 0usize..3, more in 0usize..6,
+                                                               cuts in 0usize..40,
+                                                               border in any::<bool>()) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut g = random_grid(w, h, holes, border, &mut rnd);
+            for _ in 0..first {
+                random_bridge(&mut g, w, h, &mut rnd);
+            }
+            let src = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+            let mut heap = RadixHeap::new(w * h);
+            let mut got = GeodesicMap::new(w * h);
+            geodesic_grid(&g, src, &mut heap, &mut got);
+            for round in 0..3 {
+                let from = g.bridges.len();
+                for _ in 0..more {
+                    random_bridge(&mut g, w, h, &mut rnd);
+                }
+                // The last round also cuts edges (random ones, and a block of a
+                // few pixels' edges, as a limb's map boundary).
+                let cut = round == 2 && cuts > 0;
+                if cut {
+                    for _ in 0..cuts {
+                        let i = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+                        g.cut(i, rnd() as usize % 8);
+                    }
+                }
+                prop_assert!(geodesic_update(&g, from, &mut heap, &mut got));
+                // Parents before children in the order.
+                let mut pos = vec![usize::MAX; w * h];
+                for (i, &u) in got.reached().iter().enumerate() {
+                    pos[u as usize] = i;
+                }
+                for (i, &u) in got.reached().iter().enumerate() {
+                    let p = got.parent[u as usize] as usize;
+                    if u as usize != src {
+                        prop_assert!(pos[p] < i, "parent {} of {} settled after it", p, u);
+                    }
+                }
+                prop_assert!(heap.is_empty());
+                let mut want = GeodesicMap::new(w * h);
+                geodesic_grid(&g, src, &mut heap, &mut want);
+                let a: Vec<u32> = got.dist.iter().map(|d| d.to_bits()).collect();
+                let b: Vec<u32> = want.dist.iter().map(|d| d.to_bits()).collect();
+                prop_assert_eq!(a, b);
+                prop_assert_eq!(got.settled, want.settled);
+                prop_assert_eq!(got.max_dist().to_bits(), want.max_dist().to_bits());
+                let mut x = got.reached().to_vec();
+                let mut y = want.reached().to_vec();
+                x.sort_unstable();
+                y.sort_unstable();
+                prop_assert_eq!(x, y);
+                // Every reached pixel's distance is its parent's plus one edge or
+                // bridge between them, to the bit.
+                for &u in got.reached() {
+                    let u = u as usize;
+                    let p = got.parent[u] as usize;
+                    if u == src {
+                        continue;
+                    }
+                    let mut ok = (0..8).any(|k| {
+                        let wk = g.weights[p][k];
+                        wk != NO_EDGE && g.neighbour(p, k) == u && got.dist[p] + wk == got.dist[u]
+                    });
+                    let mut b = g.bridge_head[p];
+                    while b != NO_BRIDGE {
+                        let br = g.bridges[b as usize];
+                        ok |= br.to as usize == u && got.dist[p] + br.weight == got.dist[u];
+                        b = br.next;
+                    }
+                    prop_assert!(ok, "pixel {} hangs on {} by no edge of its distance", u, p);
+                }
+                let r = got.reached();
+                for q in [0.0, 0.1, 0.3, 0.5, 1.0, 1.5] {
+                    let tau = got.max_dist() * q;
+                    let head = got.reached_within(tau);
+                    prop_assert!(r[head.len()..].iter().all(|&u| !(got.dist[u as usize] < tau)));
+                    let tail = got.reached_beyond(tau);
+                    let skipped = &r[..r.len() - tail.len()];
+                    prop_assert!(skipped.iter().all(|&u| got.dist[u as usize] <= tau));
                 }
             }
         }

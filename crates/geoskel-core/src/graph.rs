@@ -130,6 +130,13 @@ pub struct Graph {
     /// The lightest and the heaviest edge (bridges included), metres; `INFINITY` and
     /// 0 without edges. Cuts only remove edges, so these stay bounds.
     pub weight_range: (f32, f32),
+    /// The edges removed by [`Graph::cut`] since the graph was built, as `8 i + k`
+    /// (pixel, direction), `cut_log[..cut_len]`; fixed length, so that clones do
+    /// not allocate.
+    cut_log: Vec<u32>,
+    cut_len: usize,
+    /// More cuts than `cut_log` holds were made (the log is incomplete).
+    cut_overflow: bool,
 }
 
 /// No bridge.
@@ -166,6 +173,9 @@ impl Graph {
             bridged: Vec::with_capacity(Self::MAX_BRIDGES),
             rows: Box::new(RowScratch::new(width)),
             weight_range: (f32::INFINITY, 0.0),
+            cut_log: vec![0; (width * height / 4).max(64)],
+            cut_len: 0,
+            cut_overflow: false,
         }
     }
 
@@ -202,10 +212,22 @@ impl Graph {
     /// returns that region.
     fn start(&mut self, fg: &Foreground) -> Roi {
         self.clear_bridges();
+        self.cut_len = 0;
+        self.cut_overflow = false;
         self.roi = fg.roi;
         self.edges = 0;
         self.weight_range = (f32::INFINITY, 0.0);
         fg.roi
+    }
+
+    /// The edges removed by [`Graph::cut`] since the graph was built, as (pixel,
+    /// direction), or `None` when there were more than the log holds.
+    pub fn cuts(&self) -> Option<impl Iterator<Item = (usize, usize)> + '_> {
+        (!self.cut_overflow).then(|| {
+            self.cut_log[..self.cut_len]
+                .iter()
+                .map(|&c| (c as usize / 8, c as usize % 8))
+        })
     }
 
     /// Number of undirected bridges.
@@ -234,6 +256,12 @@ impl Graph {
         let j = self.neighbour(i, k);
         if self.weights[i][k] != NO_EDGE {
             self.edges -= 2;
+            if self.cut_len < self.cut_log.len() && i < (u32::MAX / 8) as usize {
+                self.cut_log[self.cut_len] = (8 * i + k) as u32;
+                self.cut_len += 1;
+            } else {
+                self.cut_overflow = true;
+            }
         }
         self.weights[i][k] = NO_EDGE;
         self.weights[j][7 - k] = NO_EDGE;

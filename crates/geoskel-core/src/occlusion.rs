@@ -74,6 +74,18 @@ pub struct OcclusionConfig {
     /// tracks the hand through frames where the graph cannot part it from the
     /// body. 0 turns it off. Default 0.02.
     pub carry_tip_band_m: f32,
+    /// A label found (not lost) whose region ends inside another, lost limb's
+    /// carried map, farther than `landmarks.gate_m` from where it was expected,
+    /// likely took that limb's tip (a hand behind the other forearm, bridged to
+    /// it, with the forearm in front: the farthest point of that arm's region): it
+    /// is taken from the cut graph's labelling instead, where that one lies nearer
+    /// its expected position. Default true (measured on the synthetic arms_cross
+    /// at 10 fps, 1.50 / 1.75 / 1.95 m: both hands 39.4 / 57.6 / 42.9% → 39.4 /
+    /// 60.6 / 54.3%, joint error of the occluded frames 84.9 / 79.7 / 86.8 → 84.0
+    /// / 76.2 / 75.5 mm; the 30 fps sequences unchanged; the 32 real recordings
+    /// 120.0 → 118.8 mm. Without the distance condition a hanging arm's map took
+    /// labels of the other: real a11 108.4 → 115.3 mm).
+    pub relabel_from_cut: bool,
 }
 
 impl Default for OcclusionConfig {
@@ -90,6 +102,7 @@ impl Default for OcclusionConfig {
             depth_weight: 0.0,
             max_bridge_m: 0.25,
             carry_tip_band_m: 0.02,
+            relabel_from_cut: true,
         }
     }
 }

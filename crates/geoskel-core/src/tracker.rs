@@ -9,7 +9,7 @@ use crate::camera::{Intrinsics, Projection};
 use crate::error::{Error, Result};
 use crate::fit::FitConfig;
 use crate::flow::FlowPyramid;
-use crate::geodesic::{geodesic_fast, BucketQueue, GeodesicMap, RadixHeap};
+use crate::geodesic::{geodesic_fast, geodesic_update, BucketQueue, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
@@ -648,7 +648,7 @@ impl Tracker {
         };
         if let Some(c) = self.center_node {
             self.geodesics_from(c);
-            self.join_islands(c);
+            self.join_islands();
         } else {
             self.map.clear();
         }
@@ -737,7 +737,7 @@ impl Tracker {
     /// Joins the parts of the person the graph left unconnected by their shortest
     /// gaps ([`crate::islands`]) and runs Dijkstra again; islands reached only
     /// through others come in the next of up to three rounds.
-    fn join_islands(&mut self, c: u32) {
+    fn join_islands(&mut self) {
         if !(self.config.graph.island_max_gap_m > 0.0) {
             return;
         }
@@ -764,6 +764,7 @@ impl Tracker {
                 let m = &self.maps.maps[k];
                 (self.config.graph.island_limb_hints && m.valid).then_some(&m.values[..])
             });
+            let first = self.graph.bridges.len();
             let n = self.islands.bridge_hinted(
                 &mut self.graph,
                 &self.fg,
@@ -775,7 +776,9 @@ impl Tracker {
             if n == 0 {
                 return;
             }
-            self.geodesics_from(c);
+            // The distances from c again, over the new bridges only (the same as a
+            // run from scratch).
+            geodesic_update(&self.graph, first, &mut self.heap, &mut self.map);
         }
     }
 
@@ -1121,7 +1124,29 @@ impl Tracker {
                 for j in 0..5 {
                     // (A label the first pass missed, the head joined to a forearm
                     // across the neck say, is taken from the second where found.)
-                    let from_second = (j >= 1 && lost[j - 1]) || first_lab[j].is_none();
+                    // A label whose first region ends inside another lost limb's
+                    // carried map had taken that limb's tip (a hand behind the
+                    // other forearm, bridged to it): the cut graph's is taken.
+                    let in_other = j >= 1
+                        && self.config.occlusion.relabel_from_cut
+                        && first_lab[j].is_some_and(|d| {
+                            let node = first.items[d].node as usize;
+                            (0..4).any(|k| {
+                                k != j - 1 && lost[k] && self.maps.maps[k].values[node] != 0
+                            })
+                        });
+                    let closer = || match (first_lab[j], l[j]) {
+                        (Some(a), Some(b)) => {
+                            let o = self.tracks.predicted(j);
+                            let p = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
+                            let d1 = norm(sub(first.items[a].pos, p));
+                            d1 > self.config.landmarks.gate_m
+                                && norm(sub(second.items[b].pos, p)) < d1
+                        }
+                        _ => false,
+                    };
+                    let from_second =
+                        (j >= 1 && lost[j - 1]) || first_lab[j].is_none() || in_other && closer();
                     let (src, mut d) = if from_second {
                         (&second, l[j])
                     } else {
@@ -1330,6 +1355,7 @@ impl Tracker {
         );
         self.flow_frames += 1;
         let oc = self.config.occlusion.clone();
+        let first_bridge = self.graph.bridges.len();
         for k in 0..4 {
             if !lost[k] {
                 continue;
@@ -1353,8 +1379,13 @@ impl Tracker {
         }
         let t1 = Instant::now();
         let c = self.nearest_to_centroid(lost)?;
-        self.center_node = Some(c);
-        self.geodesics_from(c);
+        // From the same centre, only what the cuts and bridges changed.
+        if !(self.center_node == Some(c)
+            && geodesic_update(&self.graph, first_bridge, &mut self.heap, &mut self.map))
+        {
+            self.center_node = Some(c);
+            self.geodesics_from(c);
+        }
         let center = self.fg.points[c as usize];
         let lab = self.detect(tau, center, dt_s);
         // Flow, maps and cuts count as the flow stage; the second Dijkstra and

@@ -74,8 +74,9 @@ impl Islands {
     /// Joins each unreached island of at least `config.island_min_area_m2` (its
     /// surface as the camera sees it) to the pixels `map` reached, by the shortest
     /// 3D bridges of at most `config.island_max_gap_m` between their borders (see
-    /// [`GraphConfig`]). Returns the number of bridges added; the caller runs
-    /// Dijkstra again when it is not zero.
+    /// [`GraphConfig`]). Returns the number of bridges added; the caller brings the
+    /// distances up to date when it is not zero
+    /// ([`crate::geodesic::geodesic_update`]).
     ///
     /// `inv_f` is (1 / fx, 1 / fy). Deterministic: islands in scan order, ties to the
     /// first pair found.

@@ -735,7 +735,8 @@ impl Tracker {
     }
 
     /// Joins the parts of the person the graph left unconnected by their shortest
-    /// gaps ([`crate::islands`]) and runs Dijkstra again; islands reached only
+    /// gaps ([`crate::islands`]) and brings the distances up to date over the new
+    /// bridges ([`geodesic_update`]); islands reached only
     /// through others come in the next of up to three rounds.
     fn join_islands(&mut self) {
         if !(self.config.graph.island_max_gap_m > 0.0) {

@@ -1079,10 +1079,45 @@ mod tests {
         g
     }
 
+    /// A xorshift generator (deterministic per seed).
+    fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+        let mut s = seed | 1;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        }
+    }
+
+    /// A random pixel of a `w × h` grid off its one-pixel border.
+    fn random_interior(w: usize, h: usize, rnd: &mut impl FnMut() -> u64) -> usize {
+        (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2)
+    }
+
+    /// The head worth scanning for the pixels within τ holds all of them, and the
+    /// tail worth scanning for those beyond τ all of those, for τ across the range.
+    fn check_heads_and_tails(map: &GeodesicMap) -> Result<(), TestCaseError> {
+        let r = map.reached();
+        for q in [0.0, 0.1, 0.25, 0.3, 0.5, 0.9, 1.0, 1.5] {
+            let tau = map.max_dist() * q;
+            let head = map.reached_within(tau);
+            prop_assert!(r.starts_with(head));
+            prop_assert!(r[head.len()..]
+                .iter()
+                .all(|&u| !(map.dist[u as usize] < tau)));
+            let tail = map.reached_beyond(tau);
+            prop_assert!(r.ends_with(tail));
+            let skipped = &r[..r.len() - tail.len()];
+            prop_assert!(skipped.iter().all(|&u| map.dist[u as usize] <= tau));
+        }
+        Ok(())
+    }
+
     /// A random bridge between two interior pixels of a `w × h` grid.
     fn random_bridge(g: &mut Graph, w: usize, h: usize, rnd: &mut impl FnMut() -> u64) {
-        let a = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
-        let b = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+        let a = random_interior(w, h, rnd);
+        let b = random_interior(w, h, rnd);
         if a != b {
             g.add_bridge(a, b, 0.002 + (rnd() % 1000) as f32 * 1e-4);
         }
@@ -1112,13 +1147,12 @@ mod tests {
         fn buckets_match_radix_heap_on_grids(w in 3usize..40, h in 3usize..30, seed in any::<u64>(),
                                               holes in 0u64..4, bridges in 0usize..6,
                                               border in any::<bool>()) {
-            let mut s = seed | 1;
-            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut rnd = xorshift(seed);
             let mut g = random_grid(w, h, holes, border, &mut rnd);
             for _ in 0..bridges {
                 random_bridge(&mut g, w, h, &mut rnd);
             }
-            let src = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+            let src = random_interior(w, h, &mut rnd);
             let mut heap = RadixHeap::new(w * h);
             let mut want = GeodesicMap::new(w * h);
             geodesic_grid(&g, src, &mut heap, &mut want);
@@ -1150,22 +1184,7 @@ mod tests {
                         prop_assert!(got.dist[p] < got.dist[u as usize]);
                     }
                 }
-                // The head worth scanning for pixels within τ holds all of them.
-                let r = got.reached();
-                for q in [0.0, 0.1, 0.3, 0.5, 1.0, 1.5] {
-                    let tau = got.max_dist() * q;
-                    let head = got.reached_within(tau);
-                    prop_assert!(r.starts_with(head));
-                    prop_assert!(r[head.len()..].iter().all(|&u| !(got.dist[u as usize] < tau)));
-                }
-                // The tail worth scanning for pixels beyond τ holds all of them.
-                for q in [0.0, 0.25, 0.5, 0.9, 1.0] {
-                    let tau = got.max_dist() * q;
-                    let tail = got.reached_beyond(tau);
-                    prop_assert!(r.ends_with(tail));
-                    let skipped = &r[..r.len() - tail.len()];
-                    prop_assert!(skipped.iter().all(|&u| got.dist[u as usize] <= tau));
-                }
+                check_heads_and_tails(&got)?;
                 for (map, name) in [(&got, "bucket"), (&want, "radix")] {
                     let tail = map.reached_beyond(0.5 * map.max_dist());
                     let beyond = map.reached().iter().filter(|&&u| map.dist[u as usize] > 0.5 * map.max_dist()).count();
@@ -1190,15 +1209,14 @@ mod tests {
         fn updating_after_bridges_and_cuts_matches_a_fresh_run(w in 3usize..40, h in 3usize..30,
                                                                seed in any::<u64>(), holes in 0u64..4,
                                                                first in 0usize..3, more in 0usize..6,
-                                                               cuts in 0usize..40,
+                                                               cuts in 0usize..20,
                                                                border in any::<bool>()) {
-            let mut s = seed | 1;
-            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut rnd = xorshift(seed);
             let mut g = random_grid(w, h, holes, border, &mut rnd);
             for _ in 0..first {
                 random_bridge(&mut g, w, h, &mut rnd);
             }
-            let src = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+            let src = random_interior(w, h, &mut rnd);
             let mut heap = RadixHeap::new(w * h);
             let mut got = GeodesicMap::new(w * h);
             geodesic_grid(&g, src, &mut heap, &mut got);
@@ -1207,16 +1225,40 @@ mod tests {
                 for _ in 0..more {
                     random_bridge(&mut g, w, h, &mut rnd);
                 }
-                // The last round also cuts edges (random ones, and a block of a
-                // few pixels' edges, as a limb's map boundary).
-                let cut = round == 2 && cuts > 0;
-                if cut {
+                // The last round also cuts edges: random ones, and every edge
+                // leaving a random box (as around a limb's map).
+                if round == 2 && cuts > 0 {
                     for _ in 0..cuts {
-                        let i = (1 + rnd() as usize % (h - 2)) * w + 1 + rnd() as usize % (w - 2);
+                        let i = random_interior(w, h, &mut rnd);
                         g.cut(i, rnd() as usize % 8);
                     }
+                    let (bx, by) = (rnd() as usize % w, rnd() as usize % h);
+                    let (bw, bh) = (1 + rnd() as usize % 4, 1 + rnd() as usize % 4);
+                    let inside = |x: isize, y: isize| {
+                        (bx as isize..(bx + bw) as isize).contains(&x)
+                            && (by as isize..(by + bh) as isize).contains(&y)
+                    };
+                    for y in 0..h {
+                        for x in 0..w {
+                            if !inside(x as isize, y as isize) {
+                                continue;
+                            }
+                            for k in 0..8 {
+                                let (dx, dy) = crate::graph::NEIGHBOURS[k];
+                                let (jx, jy) = (x as isize + dx, y as isize + dy);
+                                let img = jx >= 0 && jy >= 0 && jx < w as isize && jy < h as isize;
+                                if img && !inside(jx, jy) && g.weights[y * w + x][k] != NO_EDGE {
+                                    g.cut(y * w + x, k);
+                                }
+                            }
+                        }
+                    }
                 }
-                prop_assert!(geodesic_update(&g, from, &mut heap, &mut got));
+                if !geodesic_update(&g, from, &mut heap, &mut got) {
+                    // More cuts than the graph's log holds: the caller's fallback.
+                    prop_assert!(g.cuts().is_none());
+                    geodesic_grid(&g, src, &mut heap, &mut got);
+                }
                 // Parents before children in the order.
                 let mut pos = vec![usize::MAX; w * h];
                 for (i, &u) in got.reached().iter().enumerate() {
@@ -1261,15 +1303,7 @@ mod tests {
                     }
                     prop_assert!(ok, "pixel {} hangs on {} by no edge of its distance", u, p);
                 }
-                let r = got.reached();
-                for q in [0.0, 0.1, 0.3, 0.5, 1.0, 1.5] {
-                    let tau = got.max_dist() * q;
-                    let head = got.reached_within(tau);
-                    prop_assert!(r[head.len()..].iter().all(|&u| !(got.dist[u as usize] < tau)));
-                    let tail = got.reached_beyond(tau);
-                    let skipped = &r[..r.len() - tail.len()];
-                    prop_assert!(skipped.iter().all(|&u| got.dist[u as usize] <= tau));
-                }
+                check_heads_and_tails(&got)?;
             }
         }
 

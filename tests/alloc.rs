@@ -1,5 +1,5 @@
 //! `Tracker::track` allocates nothing after the first frame, in every state:
-//! calibrating, tracking, lost (no person) and back.
+//! calibrating, tracking, lost (no person) and back, also on a clone of the tracker.
 
 use geoskel_core::ik::{IkConfig, IkSolver};
 use geoskel_core::skeleton::{SkeletonModel, ROOT_DOFS};
@@ -34,6 +34,9 @@ fn track_allocates_nothing_after_the_first_frame() {
                 &mut pose,
             )
             .unwrap();
+        // A copy of the tracker (the benchmarks, a caller keeping a state to
+        // return to) owns full-sized buffers as well.
+        let mut tracker = tracker.clone();
         counting::start();
         for (i, f) in frames.iter().enumerate().skip(1) {
             let stamp = (i as f64 * 1e9 / k.fps) as i64;

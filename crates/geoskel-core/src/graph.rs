@@ -122,8 +122,8 @@ pub struct Graph {
     pub bridge_head: Vec<u32>,
     /// Extra edges beyond the eight neighbours (see [`Graph::add_bridge`]), as
     /// singly linked lists per pixel; capacity fixed at construction.
-    pub bridges: Vec<Bridge>,
-    bridged: Vec<u32>,
+    pub bridges: crate::buf::Buf<Bridge>,
+    bridged: crate::buf::Buf<u32>,
     /// Row scratch of [`build_graph`]: the x, y, z of three image rows (above, this,
     /// below) and one row of each direction's weights.
     rows: Box<RowScratch>,
@@ -169,8 +169,8 @@ impl Graph {
             roi: Roi::default(),
             edges: 0,
             bridge_head: vec![NO_BRIDGE; width * height],
-            bridges: Vec::with_capacity(Self::MAX_BRIDGES),
-            bridged: Vec::with_capacity(Self::MAX_BRIDGES),
+            bridges: crate::buf::Buf::with_capacity(Self::MAX_BRIDGES),
+            bridged: crate::buf::Buf::with_capacity(Self::MAX_BRIDGES),
             rows: Box::new(RowScratch::new(width)),
             weight_range: (f32::INFINITY, 0.0),
             cut_log: vec![0; (width * height / 4).max(64)],

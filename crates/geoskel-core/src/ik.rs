@@ -102,7 +102,7 @@ pub struct IkSolver {
     step: Vec<f64>,
     q_try: Vec<f64>,
     /// Columns of a Jacobian row that are not zero (scratch).
-    nz: Vec<usize>,
+    nz: crate::buf::Buf<usize>,
     mem: MemBuffer,
 }
 
@@ -138,7 +138,7 @@ impl IkSolver {
             g: vec![0.0; d],
             step: vec![0.0; d],
             q_try: vec![0.0; d],
-            nz: Vec::with_capacity(d),
+            nz: crate::buf::Buf::with_capacity(d),
             mem: MemBuffer::new(req),
             model,
             config,

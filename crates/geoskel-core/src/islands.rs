@@ -27,16 +27,16 @@ pub struct Islands {
     /// Per pixel: 0, or the round-stamped label of the island holding it.
     label: Vec<u32>,
     stamp: u32,
-    stack: Vec<u32>,
+    stack: crate::buf::Buf<u32>,
     /// Border pixels of the island being measured.
-    border: Vec<u32>,
+    border: crate::buf::Buf<u32>,
     /// Reached pixels with a missing edge (the reached set's border) in the search
     /// window.
-    targets: Vec<u32>,
+    targets: crate::buf::Buf<u32>,
     /// Per row of the search window: the first of its targets (one more at the end).
     row_start: Vec<u32>,
     /// Per island border pixel: its nearest reached pixel and the squared distance.
-    pairs: Vec<(u32, u32, f32)>,
+    pairs: crate::buf::Buf<(u32, u32, f32)>,
     /// Bridges added by the last call.
     pub added: usize,
     /// The join rule of the island being joined as a limb's piece, if elongated.
@@ -61,10 +61,10 @@ impl Islands {
         Islands {
             label: vec![0; n],
             stamp: 0,
-            stack: Vec::with_capacity(n),
-            border: Vec::with_capacity(n),
-            targets: Vec::with_capacity(n),
-            pairs: Vec::with_capacity(n),
+            stack: crate::buf::Buf::with_capacity(n),
+            border: crate::buf::Buf::with_capacity(n),
+            targets: crate::buf::Buf::with_capacity(n),
+            pairs: crate::buf::Buf::with_capacity(n),
             row_start: vec![0; height + 1],
             added: 0,
             axis: None,

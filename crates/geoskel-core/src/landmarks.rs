@@ -162,8 +162,8 @@ impl Extremities {
 pub struct ComponentScratch {
     stamp: Vec<u32>,
     pass: u32,
-    stack: Vec<u32>,
-    members: Vec<u32>,
+    stack: crate::buf::Buf<u32>,
+    members: crate::buf::Buf<u32>,
     /// Peak splitting: union-find parents, per-root peak and area, and a stamp of
     /// the pixels swept so far.
     uf: Vec<u32>,
@@ -179,8 +179,8 @@ impl ComponentScratch {
         ComponentScratch {
             stamp: vec![0; n],
             pass: 0,
-            stack: Vec::with_capacity(n),
-            members: Vec::with_capacity(n),
+            stack: crate::buf::Buf::with_capacity(n),
+            members: crate::buf::Buf::with_capacity(n),
             uf: vec![0; n],
             peak: vec![0; n],
             carea: vec![0.0; n],

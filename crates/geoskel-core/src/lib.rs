@@ -29,6 +29,7 @@
 // NaN-aware comparisons (`!(x <= limit)` is true for NaN) are intended throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod buf;
 pub mod calibration;
 pub mod camera;
 pub mod error;

@@ -281,7 +281,7 @@ pub struct SegmentMaps {
     pub maps: [SegmentMap; 4],
     tmp: Vec<u16>,
     tmp2: Vec<u16>,
-    stack: Vec<u32>,
+    stack: crate::buf::Buf<u32>,
 }
 
 /// A bounding box being accumulated pixel by pixel.
@@ -326,7 +326,7 @@ impl SegmentMaps {
             maps: std::array::from_fn(|_| SegmentMap::new(n)),
             tmp: vec![0; n],
             tmp2: vec![0; n],
-            stack: Vec::with_capacity(n),
+            stack: crate::buf::Buf::with_capacity(n),
         }
     }
 

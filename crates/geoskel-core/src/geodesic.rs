@@ -564,6 +564,7 @@ fn dijkstra_run<Q: PixelQueue>(
 /// are recomputed. Where equal sums tie, a parent may differ from a run from
 /// scratch. Returns false, leaving `map` as it was, when the graph's log of cuts
 /// overflowed (a run from scratch is then needed).
+#[must_use = "false means the map was not updated: run from scratch"]
 pub fn geodesic_update(
     graph: &Graph,
     first_bridge: usize,

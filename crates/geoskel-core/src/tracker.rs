@@ -777,9 +777,13 @@ impl Tracker {
             if n == 0 {
                 return;
             }
-            // The distances from c again, over the new bridges only (the same as a
-            // run from scratch).
-            geodesic_update(&self.graph, first, &mut self.heap, &mut self.map);
+            // The distances from the centre again, over the new bridges only (the
+            // same as a run from scratch; a full run should the update decline).
+            if !geodesic_update(&self.graph, first, &mut self.heap, &mut self.map) {
+                if let Some(c) = self.center_node {
+                    self.geodesics_from(c);
+                }
+            }
         }
     }
 

@@ -603,28 +603,12 @@ pub fn geodesic_update(
     while head < lost {
         let u = map.stack[head] as usize;
         head += 1;
-        let ws = &graph.weights[u];
-        for k in 0..8 {
-            if ws[k] == NO_EDGE {
-                continue;
-            }
-            let v = graph.neighbour(u, k);
+        for (v, _) in graph.links(u) {
             if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
                 map.mark[v] = stamp;
                 map.stack[lost] = v as u32;
                 lost += 1;
             }
-        }
-        let mut b = graph.bridge_head[u];
-        while b != NO_BRIDGE {
-            let br = graph.bridges[b as usize];
-            let v = br.to as usize;
-            if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
-                map.mark[v] = stamp;
-                map.stack[lost] = v as u32;
-                lost += 1;
-            }
-            b = br.next;
         }
     }
     if lost > 0 {
@@ -634,29 +618,12 @@ pub fn geodesic_update(
         // Each lost pixel from its neighbours that kept their distances.
         for n in 0..lost {
             let v = map.stack[n] as usize;
-            let ws = &graph.weights[v];
-            for k in 0..8 {
-                let wk = ws[k];
-                if wk == NO_EDGE {
-                    continue;
-                }
-                let u = graph.neighbour(v, k);
-                let nd = map.dist[u] + wk;
+            for (u, w) in graph.links(v) {
+                let nd = map.dist[u] + w;
                 if map.mark[u] != stamp && nd < map.dist[v] {
                     map.dist[v] = nd;
                     map.parent[v] = u as u32;
                 }
-            }
-            let mut b = graph.bridge_head[v];
-            while b != NO_BRIDGE {
-                let br = graph.bridges[b as usize];
-                let u = br.to as usize;
-                let nd = map.dist[u] + br.weight;
-                if map.mark[u] != stamp && nd < map.dist[v] {
-                    map.dist[v] = nd;
-                    map.parent[v] = u as u32;
-                }
-                b = br.next;
             }
             if map.dist[v].is_finite() {
                 heap.push_or_decrease(v as u32, map.dist[v].to_bits());
@@ -704,20 +671,8 @@ pub fn geodesic_update(
         map.order[map.settled] = u;
         map.settled += 1;
         let du = map.dist[ui];
-        let ws = &graph.weights[ui];
-        for k in 0..8 {
-            let wk = ws[k];
-            if wk == NO_EDGE {
-                continue;
-            }
-            let v = (ui as isize + graph.offsets[k]) as usize;
-            relax(map, heap, u, v, du + wk);
-        }
-        let mut b = graph.bridge_head[ui];
-        while b != NO_BRIDGE {
-            let br = graph.bridges[b as usize];
-            relax(map, heap, u, br.to as usize, du + br.weight);
-            b = br.next;
+        for (v, w) in graph.links(ui) {
+            relax(map, heap, u, v, du + w);
         }
     }
     if nearer {
@@ -1124,6 +1079,29 @@ mod tests {
         }
     }
 
+    /// A random case: the grid (`random_grid`) with `bridges` random bridges, a
+    /// source off the border, the generator to go on with, and a radix heap and a
+    /// map holding a run from scratch from the source.
+    fn random_case(
+        w: usize,
+        h: usize,
+        seed: u64,
+        holes: u64,
+        border: bool,
+        bridges: usize,
+    ) -> (Graph, usize, impl FnMut() -> u64, RadixHeap, GeodesicMap) {
+        let mut rnd = xorshift(seed);
+        let mut g = random_grid(w, h, holes, border, &mut rnd);
+        for _ in 0..bridges {
+            random_bridge(&mut g, w, h, &mut rnd);
+        }
+        let src = random_interior(w, h, &mut rnd);
+        let mut heap = RadixHeap::new(w * h);
+        let mut map = GeodesicMap::new(w * h);
+        geodesic_grid(&g, src, &mut heap, &mut map);
+        (g, src, rnd, heap, map)
+    }
+
     proptest! {
         #[test]
         fn radix_matches_binary_heap_on_random_graphs(n in 1usize..300, density in 0usize..6,
@@ -1148,15 +1126,7 @@ mod tests {
         fn buckets_match_radix_heap_on_grids(w in 3usize..40, h in 3usize..30, seed in any::<u64>(),
                                               holes in 0u64..4, bridges in 0usize..6,
                                               border in any::<bool>()) {
-            let mut rnd = xorshift(seed);
-            let mut g = random_grid(w, h, holes, border, &mut rnd);
-            for _ in 0..bridges {
-                random_bridge(&mut g, w, h, &mut rnd);
-            }
-            let src = random_interior(w, h, &mut rnd);
-            let mut heap = RadixHeap::new(w * h);
-            let mut want = GeodesicMap::new(w * h);
-            geodesic_grid(&g, src, &mut heap, &mut want);
+            let (g, src, _, mut heap, want) = random_case(w, h, seed, holes, border, bridges);
             let mut q = BucketQueue::new(w * h);
             let mut got = GeodesicMap::new(w * h);
             // The bucket queue's plain loop: the vectorised one matches it in
@@ -1212,15 +1182,8 @@ mod tests {
                                                                first in 0usize..3, more in 0usize..6,
                                                                cuts in 0usize..20,
                                                                border in any::<bool>()) {
-            let mut rnd = xorshift(seed);
-            let mut g = random_grid(w, h, holes, border, &mut rnd);
-            for _ in 0..first {
-                random_bridge(&mut g, w, h, &mut rnd);
-            }
-            let src = random_interior(w, h, &mut rnd);
-            let mut heap = RadixHeap::new(w * h);
-            let mut got = GeodesicMap::new(w * h);
-            geodesic_grid(&g, src, &mut heap, &mut got);
+            let (mut g, src, mut rnd, mut heap, mut got) =
+                random_case(w, h, seed, holes, border, first);
             for round in 0..3 {
                 let from = g.bridges.len();
                 for _ in 0..more {
@@ -1292,16 +1255,7 @@ mod tests {
                     if u == src {
                         continue;
                     }
-                    let mut ok = (0..8).any(|k| {
-                        let wk = g.weights[p][k];
-                        wk != NO_EDGE && g.neighbour(p, k) == u && got.dist[p] + wk == got.dist[u]
-                    });
-                    let mut b = g.bridge_head[p];
-                    while b != NO_BRIDGE {
-                        let br = g.bridges[b as usize];
-                        ok |= br.to as usize == u && got.dist[p] + br.weight == got.dist[u];
-                        b = br.next;
-                    }
+                    let ok = g.links(p).any(|(v, w)| v == u && got.dist[p] + w == got.dist[u]);
                     prop_assert!(ok, "pixel {} hangs on {} by no edge of its distance", u, p);
                 }
                 check_heads_and_tails(&got)?;

@@ -230,6 +230,23 @@ impl Graph {
         })
     }
 
+    /// The edges of pixel `u`, grid edges and bridges: (neighbour, weight).
+    pub fn links(&self, u: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
+        let ws = &self.weights[u];
+        let grid = (0..8)
+            .filter(move |&k| ws[k] != NO_EDGE)
+            .map(move |k| (self.neighbour(u, k), ws[k]));
+        let mut b = self.bridge_head[u];
+        let bridges = std::iter::from_fn(move || {
+            (b != NO_BRIDGE).then(|| {
+                let br = self.bridges[b as usize];
+                b = br.next;
+                (br.to as usize, br.weight)
+            })
+        });
+        grid.chain(bridges)
+    }
+
     /// Number of undirected bridges.
     pub fn bridge_count(&self) -> usize {
         self.bridges.len() / 2

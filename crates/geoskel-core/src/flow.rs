@@ -706,26 +706,12 @@ pub fn affine_register_part(
     }
     let (xmax, ymax) = ((roi.x1 - 3) as f32, (roi.y1 - 3) as f32);
     let (xmin, ymin) = ((roi.x0 + 1) as f32, (roi.y0 + 1) as f32);
-    // Every sample below lies in the region, and the region in both images.
-    assert!(roi.x1 <= w && i0.len() >= roi.y1 * w && i1.len() >= roi.y1 * w);
     let sample = |img: &[f32], sx: f32, sy: f32| -> f32 {
         // Non-negative (kept inside the region): truncation is the floor.
         let (x0, y0) = (sx as usize, sy as usize);
         let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
-        let i = y0 * w + x0;
-        // SAFETY: callers sample within one pixel of a position in [xmin, xmax] ×
-        // [ymin, ymax], so x0 + 1 ≤ roi.x1 − 1 < w and (y0 + 1) ≤ roi.y1 − 1: all
-        // four pixels lie inside the region, which the images hold (asserted).
-        let (p00, p01, p10, p11) = unsafe {
-            (
-                *img.get_unchecked(i),
-                *img.get_unchecked(i + 1),
-                *img.get_unchecked(i + w),
-                *img.get_unchecked(i + w + 1),
-            )
-        };
-        let t = p00 * (1.0 - ax) + p01 * ax;
-        let b = p10 * (1.0 - ax) + p11 * ax;
+        let t = img[y0 * w + x0] * (1.0 - ax) + img[y0 * w + x0 + 1] * ax;
+        let b = img[(y0 + 1) * w + x0] * (1.0 - ax) + img[(y0 + 1) * w + x0 + 1] * ax;
         t * (1.0 - ay) + b * ay
     };
     let huber = 0.03f32;

@@ -1,9 +1,9 @@
 //! Per-stage medians of `Tracker::track` over a tracked synthetic sequence (the
 //! pose's own timings), for profiling: `cargo run --release -p geoskel-benches
-//! --example stages [kinect|tof] [frames] [passes]`.
+//! --example stages [kinect|tof] [frames] [passes] [distance_m]`.
 
-use geoskel_benches::prepare;
-use geoskel_core::synth::CameraProfile;
+use geoskel_benches::prepare_scene;
+use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
 use geoskel_core::Pose;
 
 fn main() {
@@ -14,7 +14,11 @@ fn main() {
         .unwrap_or(CameraProfile::Kinect);
     let n: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(30);
     let passes: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10);
-    let mut p = prepare(profile, n);
+    let mut scene = Scene::new(profile, BodyShape::AVERAGE, Motion::Wave);
+    if let Some(z) = a.get(3).and_then(|s| s.parse().ok()) {
+        scene.distance_m = z;
+    }
+    let mut p = prepare_scene(scene, n);
     let mut pose = Pose::default();
     let mut t: Vec<[u32; 7]> = Vec::new();
     let mut stamp = 0i64;

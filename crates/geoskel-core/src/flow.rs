@@ -84,33 +84,11 @@ impl Flow {
     }
 }
 
-/// Horn and Schunck's derivative estimates at pixel `(x, y)`: averages of the first
-/// differences over the 2×2×2 cube (clamped at the region's border).
-#[inline]
-fn derivatives(i0: &[f32], i1: &[f32], w: usize, roi: Roi, x: usize, y: usize) -> (f32, f32, f32) {
-    let x1 = (x + 1).min(roi.x1 - 1);
-    let y1 = (y + 1).min(roi.y1 - 1);
-    let a = |img: &[f32], xx: usize, yy: usize| img[yy * w + xx];
-    let ex = 0.25
-        * ((a(i0, x1, y) - a(i0, x, y))
-            + (a(i0, x1, y1) - a(i0, x, y1))
-            + (a(i1, x1, y) - a(i1, x, y))
-            + (a(i1, x1, y1) - a(i1, x, y1)));
-    let ey = 0.25
-        * ((a(i0, x, y1) - a(i0, x, y))
-            + (a(i0, x1, y1) - a(i0, x1, y))
-            + (a(i1, x, y1) - a(i1, x, y))
-            + (a(i1, x1, y1) - a(i1, x1, y)));
-    let et = 0.25
-        * ((a(i1, x, y) - a(i0, x, y))
-            + (a(i1, x1, y) - a(i0, x1, y))
-            + (a(i1, x, y1) - a(i0, x, y1))
-            + (a(i1, x1, y1) - a(i0, x1, y1)));
-    (ex, ey, et)
-}
-
 /// Fills the per-pixel terms of the linearised brightness constancy around the flow
-/// already in `flow` (the data term `ex·(u − u₀) + ey·(v − v₀) + et`).
+/// already in `flow` (the data term `ex·(u − u₀) + ey·(v − v₀) + et`). Row slices,
+/// the region's last column and row clamped as in [`reference::derivatives`] (the same
+/// operations in the same order: the same bits as [`reference::prepare`]); compiled
+/// for AVX2 where the processor has it.
 fn prepare(
     config: &FlowConfig,
     i0: &[f32],
@@ -119,21 +97,98 @@ fn prepare(
     linearise: bool,
     flow: &mut Flow,
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { prepare_avx2(config, i0, i1, roi, linearise, flow) };
+        return;
+    }
+    prepare_impl(config, i0, i1, roi, linearise, flow);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn prepare_avx2(
+    config: &FlowConfig,
+    i0: &[f32],
+    i1: &[f32],
+    roi: Roi,
+    linearise: bool,
+    flow: &mut Flow,
+) {
+    prepare_impl(config, i0, i1, roi, linearise, flow);
+}
+
+#[inline(always)]
+fn prepare_impl(
+    config: &FlowConfig,
+    i0: &[f32],
+    i1: &[f32],
+    roi: Roi,
+    linearise: bool,
+    flow: &mut Flow,
+) {
+    if roi.is_empty() {
+        return;
+    }
     let w = flow.width;
     let a2 = config.alpha * config.alpha;
+    let Flow {
+        u,
+        v,
+        ex,
+        ey,
+        et,
+        inv,
+        ..
+    } = flow;
     for y in roi.y0..roi.y1 {
-        for x in roi.x0..roi.x1 {
-            let i = y * w + x;
-            let (ex, ey, et) = derivatives(i0, i1, w, roi, x, y);
-            flow.ex[i] = ex;
-            flow.ey[i] = ey;
-            flow.et[i] = if linearise {
-                et - ex * flow.u[i] - ey * flow.v[i]
-            } else {
-                et
+        let y1 = (y + 1).min(roi.y1 - 1);
+        let (c, d) = (y * w + roi.x0, y1 * w + roi.x0);
+        let n = roi.x1 - roi.x0;
+        // Columns x0 .. x1 − 1 read x + 1; the last column reads itself.
+        let (a0, a1) = (&i0[c..c + n], &i0[d..d + n]);
+        let (b0, b1) = (&i1[c..c + n], &i1[d..d + n]);
+        let (u, v) = (&u[c..c + n], &v[c..c + n]);
+        let (exr, eyr) = (&mut ex[c..c + n], &mut ey[c..c + n]);
+        let (etr, invr) = (&mut et[c..c + n], &mut inv[c..c + n]);
+        let term =
+            |a00: f32, a10: f32, a01: f32, a11: f32, b00: f32, b10: f32, b01: f32, b11: f32| {
+                let ex = 0.25 * ((a10 - a00) + (a11 - a01) + (b10 - b00) + (b11 - b01));
+                let ey = 0.25 * ((a01 - a00) + (a11 - a10) + (b01 - b00) + (b11 - b10));
+                let et = 0.25 * ((b00 - a00) + (b10 - a10) + (b01 - a01) + (b11 - a11));
+                (ex, ey, et)
             };
-            flow.inv[i] = 1.0 / (a2 + ex * ex + ey * ey);
+        for j in 0..n - 1 {
+            let (gx, gy, gt) = term(
+                a0[j],
+                a0[j + 1],
+                a1[j],
+                a1[j + 1],
+                b0[j],
+                b0[j + 1],
+                b1[j],
+                b1[j + 1],
+            );
+            exr[j] = gx;
+            eyr[j] = gy;
+            etr[j] = if linearise {
+                gt - gx * u[j] - gy * v[j]
+            } else {
+                gt
+            };
+            invr[j] = 1.0 / (a2 + gx * gx + gy * gy);
         }
+        let j = n - 1;
+        let (gx, gy, gt) = term(a0[j], a0[j], a1[j], a1[j], b0[j], b0[j], b1[j], b1[j]);
+        exr[j] = gx;
+        eyr[j] = gy;
+        etr[j] = if linearise {
+            gt - gx * u[j] - gy * v[j]
+        } else {
+            gt
+        };
+        invr[j] = 1.0 / (a2 + gx * gx + gy * gy);
     }
 }
 
@@ -370,15 +425,7 @@ impl FlowPyramid {
             let last = self.last_roi;
             if warm {
                 // Keep last flow where it was computed, zero elsewhere.
-                for y in roi.y0..roi.y1 {
-                    for x in roi.x0..roi.x1 {
-                        let inside = x >= last.x0 && x < last.x1 && y >= last.y0 && y < last.y1;
-                        if !inside {
-                            f.u[y * w + x] = 0.0;
-                            f.v[y * w + x] = 0.0;
-                        }
-                    }
-                }
+                clear_outside(f, roi, last);
             }
             clear_outside(f, last, roi);
         }
@@ -442,15 +489,22 @@ impl FlowPyramid {
 }
 
 /// Zeroes the flow inside `old` but outside `new` (so that the field is zero outside
-/// the latest region).
+/// the latest region), a row's spans at a time.
 fn clear_outside(f: &mut Flow, old: Roi, new: Roi) {
     let w = f.width;
     for y in old.y0..old.y1 {
-        for x in old.x0..old.x1 {
-            if !(x >= new.x0 && x < new.x1 && y >= new.y0 && y < new.y1) {
-                f.u[y * w + x] = 0.0;
-                f.v[y * w + x] = 0.0;
+        let row = y * w;
+        let mut zero = |a: usize, b: usize| {
+            if a < b {
+                f.u[row + a..row + b].fill(0.0);
+                f.v[row + a..row + b].fill(0.0);
             }
+        };
+        if y < new.y0 || y >= new.y1 || new.is_empty() {
+            zero(old.x0, old.x1);
+        } else {
+            zero(old.x0, old.x1.min(new.x0));
+            zero(old.x0.max(new.x1), old.x1);
         }
     }
 }
@@ -482,49 +536,145 @@ fn upsample(coarse: &Flow, rc: Roi, r: Roi, fine: &mut Flow) {
     let (cw, fw) = (coarse.width, fine.width);
     for y in r.y0..r.y1 {
         let cy = (y / 2).clamp(rc.y0, rc.y1 - 1);
-        for x in r.x0..r.x1 {
-            let cx = (x / 2).clamp(rc.x0, rc.x1 - 1);
-            fine.u[y * fw + x] = 2.0 * coarse.u[cy * cw + cx];
-            fine.v[y * fw + x] = 2.0 * coarse.v[cy * cw + cx];
+        let (cu, cv) = (&coarse.u[cy * cw..][..cw], &coarse.v[cy * cw..][..cw]);
+        let span = y * fw + r.x0..y * fw + r.x1;
+        let (fu, fv) = (&mut fine.u[span.clone()], &mut fine.v[span]);
+        for (j, (a, b)) in fu.iter_mut().zip(fv.iter_mut()).enumerate() {
+            let cx = ((r.x0 + j) / 2).clamp(rc.x0, rc.x1 - 1);
+            *a = 2.0 * cu[cx];
+            *b = 2.0 * cv[cx];
         }
     }
 }
 
-/// `out(x) = i1(x + flow(x))`, bilinear, sampling clamped to `r`.
+/// `out(x) = i1(x + flow(x))`, bilinear, sampling clamped to `r`. On x86-64 with
+/// AVX2, eight pixels at a time with gathered samples: the same operations in the
+/// same order as [`reference::warp`], so the same bits for every finite flow (a
+/// NaN flow samples the region's corner instead of giving NaN).
 fn warp(i1: &[f32], flow: &Flow, r: Roi, out: &mut [f32]) {
+    if r.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { warp_avx2(i1, flow, r, out) };
+        return;
+    }
+    reference::warp(i1, flow, r, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn warp_avx2(i1: &[f32], flow: &Flow, r: Roi, out: &mut [f32]) {
+    use std::arch::x86_64::*;
     let w = flow.width;
+    // Every gathered index lies in the region (sampling is clamped to it).
+    assert!(r.y1 * w <= i1.len() && r.y1 * w <= out.len() && r.y1 * w <= flow.u.len());
+    assert!(r.y1 * w <= flow.v.len() && r.x1 <= w && r.y1 * w < i32::MAX as usize);
     let (xmax, ymax) = ((r.x1 - 1) as f32, (r.y1 - 1) as f32);
+    let (lo_x, hi_x) = (_mm256_set1_ps(r.x0 as f32), _mm256_set1_ps(xmax));
+    let (lo_y, hi_y) = (_mm256_set1_ps(r.y0 as f32), _mm256_set1_ps(ymax));
+    let (last_x, last_y) = (
+        _mm256_set1_epi32(r.x1 as i32 - 1),
+        _mm256_set1_epi32(r.y1 as i32 - 1),
+    );
+    let (one_i, one) = (_mm256_set1_epi32(1), _mm256_set1_ps(1.0));
+    let wv = _mm256_set1_epi32(w as i32);
+    let lanes = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+    let base = i1.as_ptr();
     for y in r.y0..r.y1 {
-        for x in r.x0..r.x1 {
+        let yf = _mm256_set1_ps(y as f32);
+        let mut x = r.x0;
+        while x + 8 <= r.x1 {
             let i = y * w + x;
-            let sx = (x as f32 + flow.u[i]).clamp(r.x0 as f32, xmax);
-            let sy = (y as f32 + flow.v[i]).clamp(r.y0 as f32, ymax);
-            // Non-negative (clamped to the region): truncation is the floor, one
-            // instruction where `floor` is a library call without SSE4.1.
-            let (x0, y0) = (sx as usize, sy as usize);
-            let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
-            let (x1, y1) = ((x0 + 1).min(r.x1 - 1), (y0 + 1).min(r.y1 - 1));
-            let top = i1[y0 * w + x0] * (1.0 - ax) + i1[y0 * w + x1] * ax;
-            let bot = i1[y1 * w + x0] * (1.0 - ax) + i1[y1 * w + x1] * ax;
-            out[i] = top * (1.0 - ay) + bot * ay;
+            // SAFETY: i + 8 ≤ y·w + x1 ≤ the buffers' length (asserted); the
+            // gathered indices are those of pixels inside `r` (clamped), below
+            // r.y1·w ≤ i1.len().
+            unsafe {
+                let xf = _mm256_add_ps(_mm256_set1_ps(x as f32), lanes);
+                let u = _mm256_loadu_ps(flow.u.as_ptr().add(i));
+                let v = _mm256_loadu_ps(flow.v.as_ptr().add(i));
+                // `clamp`: below the low bound gives it, above the high one gives it.
+                let sx = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(xf, u), lo_x), hi_x);
+                let sy = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(yf, v), lo_y), hi_y);
+                let x0 = _mm256_cvttps_epi32(sx);
+                let y0 = _mm256_cvttps_epi32(sy);
+                let ax = _mm256_sub_ps(sx, _mm256_cvtepi32_ps(x0));
+                let ay = _mm256_sub_ps(sy, _mm256_cvtepi32_ps(y0));
+                let x1 = _mm256_min_epi32(_mm256_add_epi32(x0, one_i), last_x);
+                let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one_i), last_y);
+                let (r0, r1) = (_mm256_mullo_epi32(y0, wv), _mm256_mullo_epi32(y1, wv));
+                let g = |row: __m256i, col: __m256i| {
+                    _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(row, col))
+                };
+                let (bx, by) = (_mm256_sub_ps(one, ax), _mm256_sub_ps(one, ay));
+                let top = _mm256_add_ps(_mm256_mul_ps(g(r0, x0), bx), _mm256_mul_ps(g(r0, x1), ax));
+                let bot = _mm256_add_ps(_mm256_mul_ps(g(r1, x0), bx), _mm256_mul_ps(g(r1, x1), ax));
+                let o = _mm256_add_ps(_mm256_mul_ps(top, by), _mm256_mul_ps(bot, ay));
+                _mm256_storeu_ps(out.as_mut_ptr().add(i), o);
+            }
+            x += 8;
+        }
+        if x < r.x1 {
+            let tail = Roi {
+                x0: x,
+                y0: y,
+                x1: r.x1,
+                y1: y + 1,
+            };
+            reference::warp_span(i1, flow, r, tail, out);
         }
     }
 }
 
-/// 3×3 binomial filter of `src` inside `r` into `dst` (`tmp` holds the row pass).
+/// 3×3 binomial filter of `src` inside `r` into `dst` (`tmp` holds the row pass),
+/// the region's border clamped: row slices, the same bits as
+/// [`reference::smooth3`]; compiled for AVX2 where the processor has it.
 fn smooth3(src: &[f32], w: usize, r: Roi, tmp: &mut [f32], dst: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { smooth3_avx2(src, w, r, tmp, dst) };
+        return;
+    }
+    smooth3_impl(src, w, r, tmp, dst);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn smooth3_avx2(src: &[f32], w: usize, r: Roi, tmp: &mut [f32], dst: &mut [f32]) {
+    smooth3_impl(src, w, r, tmp, dst);
+}
+
+#[inline(always)]
+fn smooth3_impl(src: &[f32], w: usize, r: Roi, tmp: &mut [f32], dst: &mut [f32]) {
+    if r.is_empty() {
+        return;
+    }
+    let n = r.x1 - r.x0;
+    let f = |a: f32, b: f32, c: f32| 0.25 * a + 0.5 * b + 0.25 * c;
     for y in r.y0..r.y1 {
-        for x in r.x0..r.x1 {
-            let xm = if x > r.x0 { x - 1 } else { x };
-            let xp = if x + 1 < r.x1 { x + 1 } else { x };
-            tmp[y * w + x] = 0.25 * src[y * w + xm] + 0.5 * src[y * w + x] + 0.25 * src[y * w + xp];
+        let o = y * w + r.x0;
+        let (s, t) = (&src[o..o + n], &mut tmp[o..o + n]);
+        if n == 1 {
+            t[0] = f(s[0], s[0], s[0]);
+            continue;
         }
+        t[0] = f(s[0], s[0], s[1]);
+        for j in 1..n - 1 {
+            t[j] = f(s[j - 1], s[j], s[j + 1]);
+        }
+        t[n - 1] = f(s[n - 2], s[n - 1], s[n - 1]);
     }
     for y in r.y0..r.y1 {
         let ym = if y > r.y0 { y - 1 } else { y };
         let yp = if y + 1 < r.y1 { y + 1 } else { y };
-        for x in r.x0..r.x1 {
-            dst[y * w + x] = 0.25 * tmp[ym * w + x] + 0.5 * tmp[y * w + x] + 0.25 * tmp[yp * w + x];
+        let (om, o, op) = (ym * w + r.x0, y * w + r.x0, yp * w + r.x0);
+        let (a, b, c) = (&tmp[om..om + n], &tmp[o..o + n], &tmp[op..op + n]);
+        let d = &mut dst[o..o + n];
+        for j in 0..n {
+            d[j] = f(a[j], b[j], c[j]);
         }
     }
 }
@@ -855,6 +1005,119 @@ fn solve6(mut h: [[f64; 6]; 6], g: [f64; 6]) -> Option<[f64; 6]> {
 
 /// Plain reference implementations, for tests and benchmarks.
 pub mod reference {
+    /// [`super::warp`] pixel by pixel: `out(x) = i1(x + flow(x))`, bilinear,
+    /// sampling clamped to `r`.
+    pub fn warp(i1: &[f32], flow: &super::Flow, r: super::Roi, out: &mut [f32]) {
+        warp_span(i1, flow, r, r, out);
+    }
+
+    /// [`warp`] of the pixels of `span` (inside `r`), sampling clamped to `r`.
+    pub(super) fn warp_span(
+        i1: &[f32],
+        flow: &super::Flow,
+        r: super::Roi,
+        span: super::Roi,
+        out: &mut [f32],
+    ) {
+        let w = flow.width;
+        let (xmax, ymax) = ((r.x1 - 1) as f32, (r.y1 - 1) as f32);
+        for y in span.y0..span.y1 {
+            for x in span.x0..span.x1 {
+                let i = y * w + x;
+                let sx = (x as f32 + flow.u[i]).clamp(r.x0 as f32, xmax);
+                let sy = (y as f32 + flow.v[i]).clamp(r.y0 as f32, ymax);
+                // Non-negative (clamped to the region): truncation is the floor, one
+                // instruction where `floor` is a library call without SSE4.1.
+                let (x0, y0) = (sx as usize, sy as usize);
+                let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
+                let (x1, y1) = ((x0 + 1).min(r.x1 - 1), (y0 + 1).min(r.y1 - 1));
+                let top = i1[y0 * w + x0] * (1.0 - ax) + i1[y0 * w + x1] * ax;
+                let bot = i1[y1 * w + x0] * (1.0 - ax) + i1[y1 * w + x1] * ax;
+                out[i] = top * (1.0 - ay) + bot * ay;
+            }
+        }
+    }
+
+    /// Horn and Schunck's derivative estimates at pixel `(x, y)`: averages of the first
+    /// differences over the 2×2×2 cube (clamped at the region's border).
+    #[inline]
+    pub fn derivatives(
+        i0: &[f32],
+        i1: &[f32],
+        w: usize,
+        roi: super::Roi,
+        x: usize,
+        y: usize,
+    ) -> (f32, f32, f32) {
+        let x1 = (x + 1).min(roi.x1 - 1);
+        let y1 = (y + 1).min(roi.y1 - 1);
+        let a = |img: &[f32], xx: usize, yy: usize| img[yy * w + xx];
+        let ex = 0.25
+            * ((a(i0, x1, y) - a(i0, x, y))
+                + (a(i0, x1, y1) - a(i0, x, y1))
+                + (a(i1, x1, y) - a(i1, x, y))
+                + (a(i1, x1, y1) - a(i1, x, y1)));
+        let ey = 0.25
+            * ((a(i0, x, y1) - a(i0, x, y))
+                + (a(i0, x1, y1) - a(i0, x1, y))
+                + (a(i1, x, y1) - a(i1, x, y))
+                + (a(i1, x1, y1) - a(i1, x1, y)));
+        let et = 0.25
+            * ((a(i1, x, y) - a(i0, x, y))
+                + (a(i1, x1, y) - a(i0, x1, y))
+                + (a(i1, x, y1) - a(i0, x, y1))
+                + (a(i1, x1, y1) - a(i0, x1, y1)));
+        (ex, ey, et)
+    }
+
+    /// [`super::smooth3`] pixel by pixel: 3×3 binomial filter of `src` inside `r` into `dst` (`tmp` holds the row pass).
+    pub fn smooth3(src: &[f32], w: usize, r: super::Roi, tmp: &mut [f32], dst: &mut [f32]) {
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                let xm = if x > r.x0 { x - 1 } else { x };
+                let xp = if x + 1 < r.x1 { x + 1 } else { x };
+                tmp[y * w + x] =
+                    0.25 * src[y * w + xm] + 0.5 * src[y * w + x] + 0.25 * src[y * w + xp];
+            }
+        }
+        for y in r.y0..r.y1 {
+            let ym = if y > r.y0 { y - 1 } else { y };
+            let yp = if y + 1 < r.y1 { y + 1 } else { y };
+            for x in r.x0..r.x1 {
+                dst[y * w + x] =
+                    0.25 * tmp[ym * w + x] + 0.5 * tmp[y * w + x] + 0.25 * tmp[yp * w + x];
+            }
+        }
+    }
+
+    /// [`super::prepare`] pixel by pixel (the terms of of the linearised brightness constancy around the flow
+    /// the linearised brightness constancy, `ex·(u − u₀) + ey·(v − v₀) + et`).
+    pub fn prepare(
+        config: &super::FlowConfig,
+        i0: &[f32],
+        i1: &[f32],
+        roi: super::Roi,
+        linearise: bool,
+        flow: &mut super::Flow,
+    ) {
+        let w = flow.width;
+        let a2 = config.alpha * config.alpha;
+        for y in roi.y0..roi.y1 {
+            for x in roi.x0..roi.x1 {
+                let i = y * w + x;
+                let (ex, ey, et) = derivatives(i0, i1, w, roi, x, y);
+                flow.ex[i] = ex;
+                flow.ey[i] = ey;
+                flow.et[i] = if linearise {
+                    et - ex * flow.u[i] - ey * flow.v[i]
+                } else {
+                    et
+                };
+                flow.inv[i] = 1.0 / (a2 + ex * ex + ey * ey);
+            }
+        }
+    }
+
     /// Textbook Jacobi Horn–Schunck on the whole image (allocates), borders clamped.
     pub fn horn_schunck(
         alpha: f32,
@@ -949,6 +1212,49 @@ mod tests {
             for i in 0..w * h {
                 prop_assert!((f.u[i] - u[i]).abs() <= 1e-5 * (1.0 + u[i].abs()), "u[{}] {} vs {}", i, f.u[i], u[i]);
                 prop_assert!((f.v[i] - v[i]).abs() <= 1e-5 * (1.0 + v[i].abs()), "v[{}] {} vs {}", i, f.v[i], v[i]);
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn pyramid_kernels_match_their_references_bit_for_bit(
+            w in 1usize..40,
+            h in 1usize..24,
+            corners in any::<[u8; 4]>(),
+            seed in any::<u64>(),
+            reach in 0.0f32..12.0,
+        ) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 40) as f32 / (1u64 << 24) as f32 };
+            let (xa, xb) = (corners[0] as usize % w, corners[1] as usize % w);
+            let (ya, yb) = (corners[2] as usize % h, corners[3] as usize % h);
+            let roi = Roi { x0: xa.min(xb), y0: ya.min(yb), x1: xa.max(xb) + 1, y1: ya.max(yb) + 1 };
+            let i0: Vec<f32> = (0..w * h).map(|_| rnd()).collect();
+            let i1: Vec<f32> = (0..w * h).map(|_| rnd()).collect();
+            let mut f = Flow::new(w, h);
+            for k in 0..w * h {
+                // Flows reaching past the region's border, which sampling clamps.
+                f.u[k] = (rnd() - 0.5) * 2.0 * reach;
+                f.v[k] = (rnd() - 0.5) * 2.0 * reach;
+            }
+            let cfg = FlowConfig { alpha: 0.05 + rnd(), ..FlowConfig::default() };
+            let bits = |a: &[f32]| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            let (mut out, mut want) = (vec![0.5f32; w * h], vec![0.5f32; w * h]);
+            warp(&i1, &f, roi, &mut out);
+            reference::warp(&i1, &f, roi, &mut want);
+            prop_assert_eq!(bits(&out), bits(&want), "warp");
+            let mut tmp = vec![0.0f32; w * h];
+            smooth3(&i0, w, roi, &mut tmp, &mut out);
+            reference::smooth3(&i0, w, roi, &mut tmp, &mut want);
+            prop_assert_eq!(bits(&out), bits(&want), "smooth3");
+            for linearise in [false, true] {
+                let (mut a, mut b) = (f.clone(), f.clone());
+                prepare(&cfg, &i0, &i1, roi, linearise, &mut a);
+                reference::prepare(&cfg, &i0, &i1, roi, linearise, &mut b);
+                for (x, y) in [(&a.ex, &b.ex), (&a.ey, &b.ey), (&a.et, &b.et), (&a.inv, &b.inv)] {
+                    prop_assert_eq!(bits(x), bits(y), "prepare, linearise {}", linearise);
+                }
             }
         }
     }

@@ -765,8 +765,11 @@ pub fn affine_register_cost(
 #[derive(Debug, Default)]
 pub struct PartPixels {
     index: Vec<u32>,
-    xy: Vec<[f32; 2]>,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
     sum: [f64; 2],
+    /// One past the largest pixel index gathered (0 when none).
+    end: usize,
 }
 
 impl Clone for PartPixels {
@@ -774,8 +777,10 @@ impl Clone for PartPixels {
         // `Vec::clone` keeps only the length: a cloned tracker would allocate.
         let mut c = PartPixels::with_capacity(self.index.capacity());
         c.index.extend_from_slice(&self.index);
-        c.xy.extend_from_slice(&self.xy);
+        c.xs.extend_from_slice(&self.xs);
+        c.ys.extend_from_slice(&self.ys);
         c.sum = self.sum;
+        c.end = self.end;
         c
     }
 }
@@ -785,8 +790,10 @@ impl PartPixels {
     pub fn with_capacity(n: usize) -> Self {
         PartPixels {
             index: Vec::with_capacity(n),
-            xy: Vec::with_capacity(n),
+            xs: Vec::with_capacity(n),
+            ys: Vec::with_capacity(n),
             sum: [0.0; 2],
+            end: 0,
         }
     }
 
@@ -804,8 +811,10 @@ impl PartPixels {
     /// lie inside `bounds` and are `inside`, in raster order.
     pub fn gather(&mut self, width: usize, roi: Roi, bounds: Roi, inside: impl Fn(usize) -> bool) {
         self.index.clear();
-        self.xy.clear();
+        self.xs.clear();
+        self.ys.clear();
         self.sum = [0.0; 2];
+        self.end = 0;
         if roi.x1 < roi.x0 + 3 || roi.y1 < roi.y0 + 3 {
             return;
         }
@@ -818,7 +827,9 @@ impl PartPixels {
                     self.sum[0] += x as f64;
                     self.sum[1] += y as f64;
                     self.index.push(i as u32);
-                    self.xy.push([x as f32, y as f32]);
+                    self.xs.push(x as f32);
+                    self.ys.push(y as f32);
+                    self.end = i + 1;
                 }
             }
         }
@@ -856,74 +867,21 @@ pub fn affine_register_part(
     }
     let (xmax, ymax) = ((roi.x1 - 3) as f32, (roi.y1 - 3) as f32);
     let (xmin, ymin) = ((roi.x0 + 1) as f32, (roi.y0 + 1) as f32);
-    let sample = |img: &[f32], sx: f32, sy: f32| -> f32 {
-        // Non-negative (kept inside the region): truncation is the floor.
-        let (x0, y0) = (sx as usize, sy as usize);
-        let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
-        let t = img[y0 * w + x0] * (1.0 - ax) + img[y0 * w + x0 + 1] * ax;
-        let b = img[(y0 + 1) * w + x0] * (1.0 - ax) + img[(y0 + 1) * w + x0 + 1] * ax;
-        t * (1.0 - ay) + b * ay
+    let passes = Passes {
+        part,
+        i0,
+        i1,
+        width: w,
+        bounds: [xmin, ymin, xmax, ymax],
     };
-    let huber = 0.03f32;
-    // Calls `f(i, x, y, sx, sy)` for every pixel of the part whose warped position
-    // (sx, sy) stays where the images can be sampled (generic, so that `f` is
-    // inlined into the loop).
-    #[inline(always)]
-    fn each_in(
-        part: &PartPixels,
-        bounds: [f32; 4],
-        a: &Affine,
-        mut f: impl FnMut(usize, f32, f32, f32, f32),
-    ) {
-        let [xmin, ymin, xmax, ymax] = bounds;
-        for (&i, &[xf, yf]) in part.index.iter().zip(&part.xy) {
-            let (dx, dy) = a.displacement(xf, yf);
-            let (sx, sy) = (xf + dx, yf + dy);
-            if sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax {
-                f(i as usize, xf, yf, sx, sy);
-            }
-        }
-    }
-    let sb = [xmin, ymin, xmax, ymax];
     let cost_of = |a: &Affine| -> (f64, usize) {
-        let mut cost = 0.0f64;
-        let mut m = 0;
-        each_in(part, sb, a, |i, _, _, sx, sy| {
-            let r = (sample(i1, sx, sy) - i0[i]).abs();
-            cost += if r <= huber {
-                0.5 * (r * r) as f64
-            } else {
-                (huber * (r - 0.5 * huber)) as f64
-            };
-            m += 1;
-        });
+        let (cost, m) = passes.cost(a);
         (cost / m.max(1) as f64, m)
     };
     let (start_cost, _) = cost_of(&a);
     let mut cost = start_cost;
     for _ in 0..iterations {
-        let mut hm = [[0.0f64; 6]; 6];
-        let mut g = [0.0f64; 6];
-        let mut m = 0;
-        each_in(part, sb, &a, |i, x, y, sx, sy| {
-            let r = sample(i1, sx, sy) - i0[i];
-            let gx = 0.5 * (sample(i1, sx + 1.0, sy) - sample(i1, sx - 1.0, sy));
-            let gy = 0.5 * (sample(i1, sx, sy + 1.0) - sample(i1, sx, sy - 1.0));
-            let (ux, uy) = (x - c[0], y - c[1]);
-            let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
-            let wgt = if r.abs() <= huber {
-                1.0
-            } else {
-                (huber / r.abs()) as f64
-            };
-            for p in 0..6 {
-                g[p] += wgt * j[p] * r as f64;
-                for q in p..6 {
-                    hm[p][q] += wgt * j[p] * j[q];
-                }
-            }
-            m += 1;
-        });
+        let (mut hm, g, m) = passes.normal(&a);
         if m < 30 {
             return None;
         }
@@ -962,6 +920,384 @@ pub fn affine_register_part(
         return None;
     }
     Some((a, cost))
+}
+
+/// Huber's threshold of the registration's residuals (intensities in 0..1).
+const HUBER: f32 = 0.03;
+
+/// The two passes of [`affine_register_part`] over a part's pixels: the robust cost
+/// and the Gauss–Newton normal equations at an affine motion. Each visits the pixels
+/// whose warped position stays where the image and its central differences (±1 px)
+/// can be sampled bilinearly (`bounds`: x and y from, x and y to). On x86-64 with
+/// AVX2 the positions, samples and residuals of eight pixels are computed at once
+/// (gathered samples, the same IEEE operations as the plain path, lane by lane), and
+/// the sums then taken pixel by pixel in the same order: the same bits as
+/// [`Passes::cost_plain`] and [`Passes::normal_plain`].
+struct Passes<'a> {
+    part: &'a PartPixels,
+    i0: &'a [f32],
+    i1: &'a [f32],
+    width: usize,
+    bounds: [f32; 4],
+}
+
+/// The robust cost's term of one residual.
+#[inline(always)]
+fn huber_cost(r: f32) -> f64 {
+    let r = r.abs();
+    if r <= HUBER {
+        0.5 * (r * r) as f64
+    } else {
+        (HUBER * (r - 0.5 * HUBER)) as f64
+    }
+}
+
+/// Adds one pixel's Jacobian row (from the gradient `gx, gy` at offset `ux, uy`
+/// from the centre) and residual `r` to the normal equations, Huber-weighted.
+#[inline(always)]
+fn accumulate(hm: &mut [[f64; 6]; 6], g: &mut [f64; 6], [gx, gy, ux, uy]: [f32; 4], r: f32) {
+    let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
+    let wgt = if r.abs() <= HUBER {
+        1.0
+    } else {
+        (HUBER / r.abs()) as f64
+    };
+    for p in 0..6 {
+        g[p] += wgt * j[p] * r as f64;
+        for q in p..6 {
+            hm[p][q] += wgt * j[p] * j[q];
+        }
+    }
+}
+
+impl Passes<'_> {
+    /// Bilinear sample of `img` at a position inside the bounds (non-negative:
+    /// truncation is the floor).
+    #[inline(always)]
+    fn sample(&self, img: &[f32], sx: f32, sy: f32) -> f32 {
+        let w = self.width;
+        let (x0, y0) = (sx as usize, sy as usize);
+        let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
+        let t = img[y0 * w + x0] * (1.0 - ax) + img[y0 * w + x0 + 1] * ax;
+        let b = img[(y0 + 1) * w + x0] * (1.0 - ax) + img[(y0 + 1) * w + x0 + 1] * ax;
+        t * (1.0 - ay) + b * ay
+    }
+
+    /// Calls `f(k, x, y, sx, sy)` for pixel `k` of the part if its warped position
+    /// `(sx, sy)` lies within the bounds.
+    #[inline(always)]
+    fn visit(&self, a: &Affine, k: usize, mut f: impl FnMut(usize, f32, f32, f32, f32)) {
+        let [xmin, ymin, xmax, ymax] = self.bounds;
+        let (xf, yf) = (self.part.xs[k], self.part.ys[k]);
+        let (dx, dy) = a.displacement(xf, yf);
+        let (sx, sy) = (xf + dx, yf + dy);
+        if sx >= xmin && sy >= ymin && sx <= xmax && sy <= ymax {
+            f(self.part.index[k] as usize, xf, yf, sx, sy);
+        }
+    }
+
+    /// The residual of the pixel `i` of frame 0 at `(sx, sy)` in frame 1.
+    #[inline(always)]
+    fn residual(&self, i: usize, sx: f32, sy: f32) -> f32 {
+        self.sample(self.i1, sx, sy) - self.i0[i]
+    }
+
+    /// Gradient of frame 1 at `(sx, sy)` (central differences of samples).
+    #[inline(always)]
+    fn gradient(&self, sx: f32, sy: f32) -> (f32, f32) {
+        let gx = 0.5 * (self.sample(self.i1, sx + 1.0, sy) - self.sample(self.i1, sx - 1.0, sy));
+        let gy = 0.5 * (self.sample(self.i1, sx, sy + 1.0) - self.sample(self.i1, sx, sy - 1.0));
+        (gx, gy)
+    }
+
+    /// Sum of the robust cost over the pixels visited, and their number.
+    fn cost(&self, a: &Affine) -> (f64, usize) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.cost_avx2(a) };
+        }
+        self.cost_plain(a, 0)
+    }
+
+    /// [`Passes::cost`] pixel by pixel, from the part's pixel `from` on.
+    fn cost_plain(&self, a: &Affine, from: usize) -> (f64, usize) {
+        let (mut cost, mut m) = (0.0f64, 0usize);
+        for k in from..self.part.len() {
+            self.visit(a, k, |i, _, _, sx, sy| {
+                cost += huber_cost(self.residual(i, sx, sy));
+                m += 1;
+            });
+        }
+        (cost, m)
+    }
+
+    /// The normal equations (upper triangle of `H`, and `g`) over the pixels
+    /// visited, and their number.
+    fn normal(&self, a: &Affine) -> ([[f64; 6]; 6], [f64; 6], usize) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.normal_avx2(a) };
+        }
+        let (mut hm, mut g) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
+        let m = self.normal_plain(a, 0, &mut hm, &mut g);
+        (hm, g, m)
+    }
+
+    /// [`Passes::normal`] pixel by pixel, from the part's pixel `from` on, added to
+    /// `hm` and `g`; returns the number of pixels visited.
+    fn normal_plain(
+        &self,
+        a: &Affine,
+        from: usize,
+        hm: &mut [[f64; 6]; 6],
+        g: &mut [f64; 6],
+    ) -> usize {
+        let mut m = 0;
+        let c = a.c;
+        for k in from..self.part.len() {
+            self.visit(a, k, |i, x, y, sx, sy| {
+                let r = self.residual(i, sx, sy);
+                let (gx, gy) = self.gradient(sx, sy);
+                accumulate(hm, g, [gx, gy, x - c[0], y - c[1]], r);
+                m += 1;
+            });
+        }
+        m
+    }
+
+    /// The positions of pixels `k .. k + 8`, warped by `a`, and the lanes whose
+    /// position lies within the bounds.
+    ///
+    /// # Safety
+    /// AVX2; `k + 8` at most the part's length.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn positions8(
+        &self,
+        a: &Affine,
+        k: usize,
+    ) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256, i32) {
+        use std::arch::x86_64::*;
+        let [xmin, ymin, xmax, ymax] = self.bounds;
+        let p = &a.p;
+        // SAFETY: k + 8 ≤ len (the caller's contract).
+        let (xf, yf) = unsafe {
+            (
+                _mm256_loadu_ps(self.part.xs.as_ptr().add(k)),
+                _mm256_loadu_ps(self.part.ys.as_ptr().add(k)),
+            )
+        };
+        let s = _mm256_set1_ps;
+        let dx = _mm256_sub_ps(xf, s(a.c[0]));
+        let dy = _mm256_sub_ps(yf, s(a.c[1]));
+        // (p0 + p1 dx) + p2 dy, as `Affine::displacement` evaluates it.
+        let mx = _mm256_add_ps(
+            _mm256_add_ps(s(p[0]), _mm256_mul_ps(s(p[1]), dx)),
+            _mm256_mul_ps(s(p[2]), dy),
+        );
+        let my = _mm256_add_ps(
+            _mm256_add_ps(s(p[3]), _mm256_mul_ps(s(p[4]), dx)),
+            _mm256_mul_ps(s(p[5]), dy),
+        );
+        let (sx, sy) = (_mm256_add_ps(xf, mx), _mm256_add_ps(yf, my));
+        let inside = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GE_OQ>(sx, s(xmin)),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(sy, s(ymin)),
+            ),
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(sx, s(xmax)),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(sy, s(ymax)),
+            ),
+        );
+        (sx, sy, _mm256_movemask_ps(inside))
+    }
+
+    /// Bilinear samples of `img` at eight positions; lanes off `mask` (all bits
+    /// set where on) read pixel 0 instead and are to be ignored.
+    ///
+    /// # Safety
+    /// AVX2; the positions of the lanes on `mask` lie within the bounds, and `img`
+    /// holds at least `width + 2` values.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn sample8(
+        &self,
+        img: &[f32],
+        sx: std::arch::x86_64::__m256,
+        sy: std::arch::x86_64::__m256,
+        mask: std::arch::x86_64::__m256i,
+    ) -> std::arch::x86_64::__m256 {
+        use std::arch::x86_64::*;
+        let x0 = _mm256_cvttps_epi32(sx);
+        let y0 = _mm256_cvttps_epi32(sy);
+        let ax = _mm256_sub_ps(sx, _mm256_cvtepi32_ps(x0));
+        let ay = _mm256_sub_ps(sy, _mm256_cvtepi32_ps(y0));
+        let w = _mm256_set1_epi32(self.width as i32);
+        let one = _mm256_set1_epi32(1);
+        let i00 = _mm256_and_si256(_mm256_add_epi32(_mm256_mullo_epi32(y0, w), x0), mask);
+        let i10 = _mm256_add_epi32(i00, one);
+        let i01 = _mm256_add_epi32(i00, w);
+        let i11 = _mm256_add_epi32(i01, one);
+        let base = img.as_ptr();
+        // SAFETY: lanes on the mask index pixels of the bounds' neighbourhood,
+        // inside the image (the registration's region); lanes off it index 0, 1,
+        // w and w + 1 (the caller's contract).
+        let (g00, g10, g01, g11) = unsafe {
+            (
+                _mm256_i32gather_ps::<4>(base, i00),
+                _mm256_i32gather_ps::<4>(base, i10),
+                _mm256_i32gather_ps::<4>(base, i01),
+                _mm256_i32gather_ps::<4>(base, i11),
+            )
+        };
+        let one_f = _mm256_set1_ps(1.0);
+        let bx = _mm256_sub_ps(one_f, ax);
+        let t = _mm256_add_ps(_mm256_mul_ps(g00, bx), _mm256_mul_ps(g10, ax));
+        let b = _mm256_add_ps(_mm256_mul_ps(g01, bx), _mm256_mul_ps(g11, ax));
+        _mm256_add_ps(
+            _mm256_mul_ps(t, _mm256_sub_ps(one_f, ay)),
+            _mm256_mul_ps(b, ay),
+        )
+    }
+
+    /// The lanes of `bits` (a movemask) as a vector mask.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn lane_mask(bits: i32) -> std::arch::x86_64::__m256i {
+        use std::arch::x86_64::*;
+        let lanes = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+        _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(bits), lanes), lanes)
+    }
+
+    /// The residuals of pixels `k .. k + 8` at positions `sx, sy` (lanes on `mask`).
+    ///
+    /// # Safety
+    /// As [`Passes::sample8`], and `k + 8` at most the part's length.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn residual8(
+        &self,
+        k: usize,
+        sx: std::arch::x86_64::__m256,
+        sy: std::arch::x86_64::__m256,
+        mask: std::arch::x86_64::__m256i,
+    ) -> std::arch::x86_64::__m256 {
+        use std::arch::x86_64::*;
+        // SAFETY: k + 8 ≤ len; the part's indices are pixels of the image, and
+        // lanes off the mask read pixel 0 (the caller's contract).
+        unsafe {
+            let idx = _mm256_and_si256(
+                _mm256_loadu_si256(self.part.index.as_ptr().add(k) as *const __m256i),
+                mask,
+            );
+            let v0 = _mm256_i32gather_ps::<4>(self.i0.as_ptr(), idx);
+            _mm256_sub_ps(self.sample8(self.i1, sx, sy, mask), v0)
+        }
+    }
+
+    /// [`Passes::cost`] eight pixels at a time.
+    ///
+    /// # Safety
+    /// AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn cost_avx2(&self, a: &Affine) -> (f64, usize) {
+        use std::arch::x86_64::*;
+        let n = self.part.len();
+        self.check();
+        let (mut cost, mut m) = (0.0f64, 0usize);
+        let mut k = 0;
+        let mut r = [0.0f32; 8];
+        while k + 8 <= n {
+            // SAFETY: k + 8 ≤ n; sampled lanes lie within the bounds (`check`).
+            unsafe {
+                let (sx, sy, bits) = self.positions8(a, k);
+                if bits != 0 {
+                    let mask = Self::lane_mask(bits);
+                    _mm256_storeu_ps(r.as_mut_ptr(), self.residual8(k, sx, sy, mask));
+                    let mut b = bits as u32;
+                    while b != 0 {
+                        cost += huber_cost(r[b.trailing_zeros() as usize]);
+                        m += 1;
+                        b &= b - 1;
+                    }
+                }
+            }
+            k += 8;
+        }
+        let (c, mt) = self.cost_plain(a, k);
+        (cost + c, m + mt)
+    }
+
+    /// [`Passes::normal`] eight pixels at a time.
+    ///
+    /// # Safety
+    /// AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn normal_avx2(&self, a: &Affine) -> ([[f64; 6]; 6], [f64; 6], usize) {
+        use std::arch::x86_64::*;
+        let n = self.part.len();
+        self.check();
+        let (mut hm, mut g) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
+        let mut m = 0usize;
+        let mut k = 0;
+        let (mut r, mut gx, mut gy) = ([0.0f32; 8], [0.0f32; 8], [0.0f32; 8]);
+        let c = a.c;
+        let half = _mm256_set1_ps(0.5);
+        let one = _mm256_set1_ps(1.0);
+        while k + 8 <= n {
+            // SAFETY: k + 8 ≤ n; sampled lanes lie within the bounds (`check`),
+            // and so do their neighbours ±1 px.
+            unsafe {
+                let (sx, sy, bits) = self.positions8(a, k);
+                if bits != 0 {
+                    let mask = Self::lane_mask(bits);
+                    _mm256_storeu_ps(r.as_mut_ptr(), self.residual8(k, sx, sy, mask));
+                    let s = |x, y| self.sample8(self.i1, x, y, mask);
+                    let ddx =
+                        _mm256_sub_ps(s(_mm256_add_ps(sx, one), sy), s(_mm256_sub_ps(sx, one), sy));
+                    let ddy =
+                        _mm256_sub_ps(s(sx, _mm256_add_ps(sy, one)), s(sx, _mm256_sub_ps(sy, one)));
+                    _mm256_storeu_ps(gx.as_mut_ptr(), _mm256_mul_ps(half, ddx));
+                    _mm256_storeu_ps(gy.as_mut_ptr(), _mm256_mul_ps(half, ddy));
+                    let mut b = bits as u32;
+                    while b != 0 {
+                        let l = b.trailing_zeros() as usize;
+                        let (x, y) = (self.part.xs[k + l], self.part.ys[k + l]);
+                        accumulate(&mut hm, &mut g, [gx[l], gy[l], x - c[0], y - c[1]], r[l]);
+                        m += 1;
+                        b &= b - 1;
+                    }
+                }
+            }
+            k += 8;
+        }
+        m += self.normal_plain(a, k, &mut hm, &mut g);
+        (hm, g, m)
+    }
+
+    /// What the vector passes rely on: the bounds' neighbourhood (±1 px, and the
+    /// bilinear sample's +1) inside both images, and indices that fit in `i32`.
+    fn check(&self) {
+        let [xmin, ymin, xmax, ymax] = self.bounds;
+        let w = self.width;
+        assert!(xmin >= 1.0 && ymin >= 1.0 && xmax >= xmin && ymax >= ymin);
+        let last = (ymax as usize + 2) * w + xmax as usize + 2;
+        assert!(last < self.i0.len() && last < self.i1.len() && last < i32::MAX as usize);
+        assert!(
+            self.part.xs.len() == self.part.index.len()
+                && self.part.ys.len() == self.part.index.len()
+        );
+        assert!(self.part.end <= self.i0.len());
+    }
 }
 
 /// Solves the symmetric positive definite 6×6 system `h x = g` (Cholesky).
@@ -1255,6 +1591,57 @@ mod tests {
                 for (x, y) in [(&a.ex, &b.ex), (&a.ey, &b.ey), (&a.et, &b.et), (&a.inv, &b.inv)] {
                     prop_assert_eq!(bits(x), bits(y), "prepare, linearise {}", linearise);
                 }
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn registration_passes_match_the_plain_ones_bit_for_bit(
+            w in 6usize..48,
+            h in 6usize..32,
+            seed in any::<u64>(),
+            keep in 0.2f64..1.0,
+            motion in any::<[i8; 6]>(),
+        ) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 40) as f32 / (1u64 << 24) as f32 };
+            let i0: Vec<f32> = (0..w * h).map(|_| rnd()).collect();
+            let i1: Vec<f32> = (0..w * h).map(|_| rnd()).collect();
+            let inside: Vec<bool> = (0..w * h).map(|_| (rnd() as f64) < keep).collect();
+            let roi = Roi { x0: 0, y0: 0, x1: w, y1: h };
+            let mut part = PartPixels::with_capacity(w * h);
+            part.gather(w, roi, roi, |i| inside[i]);
+            // Motions that carry some pixels out of the bounds, and fractional ones.
+            let a = Affine {
+                p: [
+                    motion[0] as f32 / 16.0,
+                    motion[1] as f32 / 256.0,
+                    motion[2] as f32 / 256.0,
+                    motion[3] as f32 / 16.0,
+                    motion[4] as f32 / 256.0,
+                    motion[5] as f32 / 256.0,
+                ],
+                c: [w as f32 / 2.0 + rnd(), h as f32 / 2.0 - rnd()],
+            };
+            let passes = Passes {
+                part: &part,
+                i0: &i0,
+                i1: &i1,
+                width: w,
+                bounds: [1.0, 1.0, (w - 3) as f32, (h - 3) as f32],
+            };
+            let (c, m) = passes.cost(&a);
+            let (cp, mp) = passes.cost_plain(&a, 0);
+            prop_assert_eq!((c.to_bits(), m), (cp.to_bits(), mp));
+            let (hm, g, m) = passes.normal(&a);
+            let (mut hp, mut gp) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
+            let mp = passes.normal_plain(&a, 0, &mut hp, &mut gp);
+            prop_assert_eq!(m, mp);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&g), bits(&gp));
+            for p in 0..6 {
+                prop_assert_eq!(bits(&hm[p]), bits(&hp[p]));
             }
         }
     }

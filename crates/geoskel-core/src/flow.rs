@@ -265,13 +265,15 @@ fn sweep(
     for y in roi.y0..roi.y1 {
         let ym = if y > roi.y0 { y - 1 } else { y };
         let yp = if y + 1 < roi.y1 { y + 1 } else { y };
-        let border = |x: usize, f: &[f32]| {
+        #[inline(always)]
+        fn border(f: &[f32], w: usize, roi: Roi, x: usize, [ym, y, yp]: [usize; 3]) -> f32 {
             let xm = if x > roi.x0 { x - 1 } else { x };
             let xp = if x + 1 < roi.x1 { x + 1 } else { x };
             let g = |xx: usize, yy: usize| f[yy * w + xx];
             (g(xm, y) + g(xp, y) + g(x, ym) + g(x, yp)) * (1.0 / 6.0)
                 + (g(xm, ym) + g(xp, ym) + g(xm, yp) + g(xp, yp)) * (1.0 / 12.0)
-        };
+        }
+        let rows = [ym, y, yp];
         let row = y * w;
         let edge_cols = if roi.x1 - roi.x0 >= 2 {
             [roi.x0, roi.x1 - 1]
@@ -280,7 +282,8 @@ fn sweep(
         };
         for x in edge_cols {
             let i = row + x;
-            let (a, b) = update(ex[i], ey[i], et[i], inv[i], border(x, u), border(x, v));
+            let (ub, vb) = (border(u, w, roi, x, rows), border(v, w, roi, x, rows));
+            let (a, b) = update(ex[i], ey[i], et[i], inv[i], ub, vb);
             u2[i] = a;
             v2[i] = b;
         }

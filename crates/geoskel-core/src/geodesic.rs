@@ -289,7 +289,7 @@ impl BucketQueue {
     }
 
     /// Removes and returns a node of the lowest bucket.
-    #[inline]
+    #[inline(always)]
     pub fn pop(&mut self) -> Option<u32> {
         if self.len == 0 {
             return None;

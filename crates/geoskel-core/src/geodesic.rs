@@ -576,6 +576,7 @@ pub fn geodesic_update(
         return false;
     };
     heap.reset_floor();
+    map.version += 1;
     map.stamp = map.stamp.wrapping_add(1);
     if map.stamp == 0 {
         map.mark.fill(0);
@@ -717,6 +718,8 @@ pub struct GeodesicMap {
     stamp: u32,
     /// Scratch of [`geodesic_update`]: the pixels that lost their distances.
     stack: Vec<u32>,
+    /// Runs and updates so far (see [`GeodesicMap::version`]).
+    version: u64,
 }
 
 /// Settled pixels per entry of [`GeodesicMap`]'s running maxima.
@@ -739,13 +742,22 @@ impl GeodesicMap {
             mark: vec![0; n],
             stamp: 0,
             stack: vec![0; n],
+            version: 0,
         }
     }
 
     /// Empties it (no pixel reached).
     pub fn clear(&mut self) {
+        self.version += 1;
         self.settled = 0;
         self.blocks = 0;
+    }
+
+    /// The number of runs and updates made so far: what was computed from the
+    /// distances is known to still hold while this stays the same (changes made
+    /// through the public fields directly are not counted).
+    pub fn version(&self) -> u64 {
+        self.version
     }
 
     /// Recomputes `far` and the block summaries of the settling order from

@@ -137,6 +137,9 @@ pub struct Graph {
     cut_len: usize,
     /// More cuts than `cut_log` holds were made (the log is incomplete).
     cut_overflow: bool,
+    /// Changes so far (builds, cuts, bridges made or cleared): what was computed on
+    /// the graph is known to still hold while this stays the same.
+    version: u64,
 }
 
 /// No bridge.
@@ -176,6 +179,7 @@ impl Graph {
             cut_log: vec![0; (width * height / 4).max(64)],
             cut_len: 0,
             cut_overflow: false,
+            version: 0,
         }
     }
 
@@ -186,6 +190,7 @@ impl Graph {
     /// across a gap, as over a limb that hides the body behind it); returns false
     /// when the bridges are full.
     pub fn add_bridge(&mut self, a: usize, b: usize, weight: f32) -> bool {
+        self.version += 1;
         if self.bridges.len() + 2 > Self::MAX_BRIDGES {
             return false;
         }
@@ -211,6 +216,7 @@ impl Graph {
     /// Empties it for a new frame over `fg`'s region (no edges, no bridges) and
     /// returns that region.
     fn start(&mut self, fg: &Foreground) -> Roi {
+        self.version += 1;
         self.clear_bridges();
         self.cut_len = 0;
         self.cut_overflow = false;
@@ -247,6 +253,12 @@ impl Graph {
         grid.chain(bridges)
     }
 
+    /// The number of changes made to the graph through its methods so far (see
+    /// [`crate::landmarks::ComponentScratch::region`]).
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
     /// Number of undirected bridges.
     pub fn bridge_count(&self) -> usize {
         self.bridges.len() / 2
@@ -254,6 +266,7 @@ impl Graph {
 
     /// Removes every bridge.
     pub fn clear_bridges(&mut self) {
+        self.version += 1;
         for &u in &self.bridged {
             self.bridge_head[u as usize] = NO_BRIDGE;
         }
@@ -270,6 +283,7 @@ impl Graph {
     /// Removes the edge between `i` and its `k`-th neighbour, both directions.
     #[inline]
     pub fn cut(&mut self, i: usize, k: usize) {
+        self.version += 1;
         let j = self.neighbour(i, k);
         if self.weights[i][k] != NO_EDGE {
             self.edges -= 2;

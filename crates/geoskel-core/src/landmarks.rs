@@ -137,6 +137,21 @@ pub struct Extremity {
     /// The geodesic distance where the region begins: τ, or for a peak split off a
     /// region shared with another, the saddle between them, metres.
     pub base: f32,
+    /// Where the region's pixels are kept (see [`ComponentScratch::region`]).
+    pub region: RegionRef,
+}
+
+/// Where a region found by [`find_extremities`] keeps its pixels in the
+/// [`ComponentScratch`]: valid while that call is its last and the graph and the
+/// distances it ran on are unchanged.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RegionRef {
+    /// The call (0: none kept).
+    call: u32,
+    graph: u64,
+    map: u64,
+    start: u32,
+    len: u32,
 }
 
 /// The extremity candidates of one frame (fixed capacity).
@@ -164,6 +179,10 @@ pub struct ComponentScratch {
     pass: u32,
     stack: crate::buf::Buf<u32>,
     members: crate::buf::Buf<u32>,
+    /// The pixels of the last call's regions, one after the other, and that call's
+    /// number (never 0).
+    regions: crate::buf::Buf<u32>,
+    call: u32,
     /// Peak splitting: union-find parents, per-root peak and area, and a stamp of
     /// the pixels swept so far.
     uf: Vec<u32>,
@@ -181,6 +200,8 @@ impl ComponentScratch {
             pass: 0,
             stack: crate::buf::Buf::with_capacity(n),
             members: crate::buf::Buf::with_capacity(n),
+            regions: crate::buf::Buf::with_capacity(n),
+            call: 0,
             uf: vec![0; n],
             peak: vec![0; n],
             carea: vec![0.0; n],
@@ -193,6 +214,16 @@ impl ComponentScratch {
     }
     fn next_pass(&mut self) -> u32 {
         next_stamp(&mut self.pass, &mut self.stamp)
+    }
+
+    /// The pixels of extremity `e`'s region (those joined to its tip in `graph`
+    /// beyond the τ of the [`find_extremities`] call that found it), when that call
+    /// was the last and `graph` and `map` are the ones it ran on, unchanged; `None`
+    /// otherwise, and for peaks split off a shared region.
+    pub fn region(&self, e: &Extremity, graph: &Graph, map: &GeodesicMap) -> Option<&[u32]> {
+        let r = e.region;
+        (r.call != 0 && r.call == self.call && r.graph == graph.version() && r.map == map.version())
+            .then(|| &self.regions[r.start as usize..(r.start + r.len) as usize])
     }
 }
 
@@ -242,6 +273,8 @@ pub fn find_extremities(
     out.len = 0;
     out.tau = tau;
     let pass = scratch.next_pass();
+    scratch.call = scratch.call.wrapping_add(1).max(1);
+    scratch.regions.clear();
     for &seed in map.reached_beyond(tau) {
         let s = seed as usize;
         if map.dist[s] <= tau || scratch.stamp[s] == pass {
@@ -298,10 +331,16 @@ pub fn find_extremities(
         let mut n = 0usize;
         for &m in &scratch.members {
             let mi = m as usize;
+            // The band first: most of the region lies below it, and its points
+            // need not be read.
+            let d = map.dist[mi];
+            if !(d >= far_d - config.tip_band_m && d <= far_d) {
+                continue;
+            }
             let p = fg.points[mi];
             let near = (p[0] - pf[0]).powi(2) + (p[1] - pf[1]).powi(2) + (p[2] - pf[2]).powi(2)
                 <= TIP_RADIUS_M * TIP_RADIUS_M;
-            if near && map.dist[mi] >= far_d - config.tip_band_m && map.dist[mi] <= far_d {
+            if near {
                 sum[0] += p[0] as f64;
                 sum[1] += p[1] as f64;
                 sum[2] += p[2] as f64;
@@ -314,6 +353,15 @@ pub fn find_extremities(
             (sum[2] / n as f64) as f32,
         ];
         let a = walk_to(map, far, tau);
+        let start = scratch.regions.len();
+        scratch.regions.extend_from_slice(&scratch.members);
+        let region = RegionRef {
+            call: scratch.call,
+            graph: graph.version(),
+            map: map.version(),
+            start: start as u32,
+            len: scratch.members.len() as u32,
+        };
         push(
             out,
             Extremity {
@@ -323,6 +371,7 @@ pub fn find_extremities(
                 attach: fg.points[a as usize],
                 area_m2: area,
                 base: tau,
+                region,
             },
         );
         if split && config.split_prominence_m > 0.0 {
@@ -446,6 +495,7 @@ fn split_peaks(
                         attach: fg.points[a as usize],
                         area_m2: scratch.carea[young as usize],
                         base: du,
+                        region: RegionRef::default(),
                     },
                 );
             }

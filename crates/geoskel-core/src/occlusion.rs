@@ -342,6 +342,34 @@ impl SegmentMaps {
     /// the pixels joined to it in `graph` whose geodesic distance from the centre
     /// exceeds `tau` (the landmark's region of Eq. 4), each with its distance beyond τ.
     pub fn build(&mut self, limb: usize, graph: &Graph, geo: &GeodesicMap, tip: u32, tau: f32) {
+        self.build_impl(limb, graph, geo, tip, tau, None);
+    }
+
+    /// [`SegmentMaps::build`] from the region's pixels as the landmark detection
+    /// found them (`region`: the pixels joined to `tip` in `graph` beyond `tau`,
+    /// [`crate::landmarks::ComponentScratch::region`]), without searching the graph
+    /// again: the same map.
+    pub fn build_from(
+        &mut self,
+        limb: usize,
+        graph: &Graph,
+        geo: &GeodesicMap,
+        tip: u32,
+        tau: f32,
+        region: &[u32],
+    ) {
+        self.build_impl(limb, graph, geo, tip, tau, Some(region));
+    }
+
+    fn build_impl(
+        &mut self,
+        limb: usize,
+        graph: &Graph,
+        geo: &GeodesicMap,
+        tip: u32,
+        tau: f32,
+        region: Option<&[u32]>,
+    ) {
         let w = self.width;
         let m = &mut self.maps[limb];
         m.clear(w);
@@ -351,22 +379,30 @@ impl SegmentMaps {
         }
         let value = |d: f32| 1 + ((d - tau) * 1000.0).clamp(0.0, 65534.0) as u16;
         let mut bounds = Bounds::EMPTY;
-        self.stack.clear();
-        self.stack.push(tip);
-        m.values[tip as usize] = value(geo.dist[tip as usize]);
-        while let Some(p) = self.stack.pop() {
-            let p = p as usize;
-            bounds.add(p % w, p / w);
-            let ws = &graph.weights[p];
-            for (k, &wt) in ws.iter().enumerate() {
-                if wt == NO_EDGE {
-                    continue;
-                }
-                let q = graph.neighbour(p, k);
-                let d = geo.dist[q];
-                if m.values[q] == 0 && d > tau && d.is_finite() {
-                    m.values[q] = value(d);
-                    self.stack.push(q as u32);
+        if let Some(region) = region {
+            for &p in region {
+                let p = p as usize;
+                bounds.add(p % w, p / w);
+                m.values[p] = value(geo.dist[p]);
+            }
+        } else {
+            self.stack.clear();
+            self.stack.push(tip);
+            m.values[tip as usize] = value(geo.dist[tip as usize]);
+            while let Some(p) = self.stack.pop() {
+                let p = p as usize;
+                bounds.add(p % w, p / w);
+                let ws = &graph.weights[p];
+                for (k, &wt) in ws.iter().enumerate() {
+                    if wt == NO_EDGE {
+                        continue;
+                    }
+                    let q = graph.neighbour(p, k);
+                    let d = geo.dist[q];
+                    if m.values[q] == 0 && d > tau && d.is_finite() {
+                        m.values[q] = value(d);
+                        self.stack.push(q as u32);
+                    }
                 }
             }
         }

@@ -1219,7 +1219,15 @@ impl Tracker {
                     if !recovered[k] {
                         self.full_extent[k] = self.full_extent[k].max(self.last_extent[k]);
                     }
-                    self.maps.build(k, &self.graph, &self.map, e.node, e.base);
+                    // The detection's own region where it still holds (the same
+                    // map, without searching the graph again).
+                    match self.comps.region(&e, &self.graph, &self.map) {
+                        Some(r) => {
+                            self.maps
+                                .build_from(k, &self.graph, &self.map, e.node, e.base, r)
+                        }
+                        None => self.maps.build(k, &self.graph, &self.map, e.node, e.base),
+                    }
                 }
                 None => {
                     let mm = &mut self.maps.maps[k];
@@ -1911,6 +1919,73 @@ mod tests {
             }
             best
         }
+    }
+
+    /// A limb's map made from the detection's own region is the map the search of
+    /// the graph makes, region for region, frame after frame (hands crossing and
+    /// passing in front of the body included); and the region is not offered once
+    /// the graph or the distances changed, nor for a detection from an earlier call.
+    #[test]
+    fn maps_from_the_detections_regions_are_the_searched_ones() {
+        let mut compared = 0;
+        let mut refused = 0;
+        for (profile, motion) in [
+            (CameraProfile::Kinect, Motion::ArmsCross),
+            (CameraProfile::TimeOfFlight, Motion::HandFront),
+        ] {
+            let scene = Scene::new(profile, BodyShape::AVERAGE, motion);
+            let k = profile.intrinsics();
+            let bg = scene.render_background();
+            let mut t = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).unwrap();
+            let mut pose = Pose::default();
+            let dt = 1e9 / k.fps;
+            for i in 0..scene.default_frames() {
+                let f = scene.render(i);
+                t.track(
+                    &f.depth,
+                    Some(f.intensity_view()),
+                    (i as f64 * dt) as i64,
+                    &mut pose,
+                )
+                .unwrap();
+                let Some(m) = t.measures else { continue };
+                t.extremities_at(m.tau_m);
+                let older = t.ext;
+                for e in t.ext.as_slice() {
+                    let Some(r) = t.comps.region(e, &t.graph, &t.map) else {
+                        continue;
+                    };
+                    let (mut a, mut b) = (t.maps.clone(), t.maps.clone());
+                    a.build(0, &t.graph, &t.map, e.node, e.base);
+                    b.build_from(0, &t.graph, &t.map, e.node, e.base, r);
+                    assert_eq!(a.maps[0].bbox, b.maps[0].bbox, "frame {i}");
+                    assert!(a.maps[0].values == b.maps[0].values, "frame {i}");
+                    compared += 1;
+                }
+                // Another call, then a changed graph: the old regions are gone.
+                t.extremities_at(1.1 * m.tau_m);
+                assert!(older
+                    .as_slice()
+                    .iter()
+                    .all(|e| t.comps.region(e, &t.graph, &t.map).is_none()));
+                if let Some(e) = t.ext.as_slice().first().copied() {
+                    if t.comps.region(&e, &t.graph, &t.map).is_some() {
+                        let u = e.node as usize;
+                        let kk = (0..8).find(|&kk| t.graph.weights[u][kk] != NO_EDGE);
+                        if let Some(kk) = kk {
+                            t.graph.cut(u, kk);
+                            assert!(t.comps.region(&e, &t.graph, &t.map).is_none());
+                            refused += 1;
+                        }
+                    }
+                }
+                // (The next frame builds the graph anew.)
+            }
+        }
+        assert!(
+            compared > 500 && refused > 100,
+            "{compared} compared, {refused} refused"
+        );
     }
 
     /// The outward search finds the raster scan's pixel, frame after frame, with and

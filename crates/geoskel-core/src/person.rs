@@ -177,12 +177,24 @@ impl PersonSelect {
             for y in roi.y0..roi.y1 {
                 let row = y * w;
                 let up = y > roi.y0;
-                for x in roi.x0..roi.x1 {
+                let span = &depth[row + roi.x0..row + roi.x1];
+                let mut x = roi.x0;
+                while x < roi.x1 {
+                    // Eight pixels off the foreground at a time are passed over with
+                    // one test (most of the box around a person is not the person).
+                    if let Some(block) = span.get(x - roi.x0..x - roi.x0 + 8) {
+                        if !block.iter().fold(false, |a, &z| a | (z > 0.0)) {
+                            x += 8;
+                            continue;
+                        }
+                    }
                     let i = row + x;
                     let z = depth[i];
+                    x += 1;
                     if !(z > 0.0) {
                         continue;
                     }
+                    let x = x - 1;
                     let mut l = 0u32;
                     let mut last = 0u32;
                     if x > roi.x0 {

@@ -159,17 +159,7 @@ fn prepare_impl(
                 let et = 0.25 * ((b00 - a00) + (b10 - a10) + (b01 - a01) + (b11 - a11));
                 (ex, ey, et)
             };
-        for j in 0..n - 1 {
-            let (gx, gy, gt) = term(
-                a0[j],
-                a0[j + 1],
-                a1[j],
-                a1[j + 1],
-                b0[j],
-                b0[j + 1],
-                b1[j],
-                b1[j + 1],
-            );
+        let mut put = |j: usize, (gx, gy, gt): (f32, f32, f32)| {
             exr[j] = gx;
             eyr[j] = gy;
             etr[j] = if linearise {
@@ -178,17 +168,16 @@ fn prepare_impl(
                 gt
             };
             invr[j] = 1.0 / (a2 + gx * gx + gy * gy);
+        };
+        for j in 0..n - 1 {
+            let (a, b, c, d) = (a0[j], a0[j + 1], a1[j], a1[j + 1]);
+            put(j, term(a, b, c, d, b0[j], b0[j + 1], b1[j], b1[j + 1]));
         }
         let j = n - 1;
-        let (gx, gy, gt) = term(a0[j], a0[j], a1[j], a1[j], b0[j], b0[j], b1[j], b1[j]);
-        exr[j] = gx;
-        eyr[j] = gy;
-        etr[j] = if linearise {
-            gt - gx * u[j] - gy * v[j]
-        } else {
-            gt
-        };
-        invr[j] = 1.0 / (a2 + gx * gx + gy * gy);
+        put(
+            j,
+            term(a0[j], a0[j], a1[j], a1[j], b0[j], b0[j], b1[j], b1[j]),
+        );
     }
 }
 

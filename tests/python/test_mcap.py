@@ -246,8 +246,9 @@ def test_distortion_models(tmp_path):
     bad([odd], 1, "expected the distortion model plumb_bob, rational_polynomial or equidistant", "fisheye_kb8")
 
 
-def _long_bag(tmp_path, repeat=60):
-    """The ToF fixture looped (``convert --repeat``): long enough to stop midway."""
+def _long_bag(tmp_path, repeat=100):
+    """The ToF fixture looped (``convert --repeat``): long enough to stop midway
+    (about 5 s of tracking on this machine)."""
     convert = Path(TRACK).with_name("convert")
     bag = tmp_path / "long.mcap"
     subprocess.run([convert, FIXTURES[0], bag, "--repeat", str(repeat)], check=True,
@@ -255,15 +256,27 @@ def _long_bag(tmp_path, repeat=60):
     return bag
 
 
-def _stop_midway(args, sig, after_s=2.0):
-    import signal
+def _stop_midway(args, sig, ready, timeout_s=60.0):
+    """Runs ``track`` and sends it `sig` as soon as ``ready()`` says its output holds
+    something (not after a fixed time: a faster build would finish first)."""
     import time
     p = subprocess.Popen([TRACK, *map(str, args)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    time.sleep(after_s)
+    start = time.monotonic()
+    while p.poll() is None and not ready() and time.monotonic() - start < timeout_s:
+        time.sleep(0.02)
+    assert p.poll() is None, "track finished before it could be stopped midway"
     p.send_signal(sig)
     out, err = p.communicate(timeout=120)
     return p.returncode, out, err
+
+
+def _has_line(path):
+    return lambda: path.exists() and b"\n" in path.read_bytes()
+
+
+def _has_chunk(path):
+    return lambda: path.exists() and len(_stream_poses(path)[0]) > 0
 
 
 def _stream_poses(path):
@@ -289,15 +302,15 @@ def test_interrupted_outputs_are_complete_up_to_where_they_stop(tmp_path):
     bg = ["--background-topic", "/camera/camera/depth/background"]
     # Ctrl-C: the loop stops after the frame in hand, both outputs are finished.
     jl = tmp_path / "int.jsonl"
-    code, out, err = _stop_midway([bag, *bg, "--out", jl, "--json"], signal.SIGINT)
+    code, out, err = _stop_midway([bag, *bg, "--out", jl, "--json"], signal.SIGINT, _has_line(jl))
     assert code == 130, err
     summary = json.loads(out)
     assert summary["interrupted"] is True
     got = lines(jl)
-    assert 0 < len(got) == summary["frames"] < 3000
+    assert 0 < len(got) == summary["frames"] < 5000  # of the 100 × 50 frames
     assert [p["frame"] for p in got] == list(range(len(got)))
     mc = tmp_path / "int.mcap"
-    code, out, err = _stop_midway([bag, *bg, "--out", mc, "--json"], signal.SIGINT)
+    code, out, err = _stop_midway([bag, *bg, "--out", mc, "--json"], signal.SIGINT, _has_chunk(mc))
     assert code == 130, err
     n = json.loads(out)["frames"]
     with open(mc, "rb") as f:
@@ -310,14 +323,14 @@ def test_interrupted_outputs_are_complete_up_to_where_they_stop(tmp_path):
     # (with the official streaming reader) up to its last finished chunk, at most a
     # second behind.
     jl = tmp_path / "kill.jsonl"
-    code, _, _ = _stop_midway([bag, *bg, "--out", jl, "--quiet"], signal.SIGKILL)
+    code, _, _ = _stop_midway([bag, *bg, "--out", jl, "--quiet"], signal.SIGKILL, _has_line(jl))
     assert code == -signal.SIGKILL
     text = jl.read_text()
     assert text.endswith("\n")
     got = [json.loads(l) for l in text.splitlines()]
     assert len(got) > 0 and [p["frame"] for p in got] == list(range(len(got)))
     mc = tmp_path / "kill.mcap"
-    code, _, _ = _stop_midway([bag, *bg, "--out", mc, "--quiet"], signal.SIGKILL, after_s=3.0)
+    code, _, _ = _stop_midway([bag, *bg, "--out", mc, "--quiet"], signal.SIGKILL, _has_chunk(mc))
     assert code == -signal.SIGKILL
     poses, end = _stream_poses(mc)
     assert len(poses) > 0, end

@@ -177,14 +177,31 @@ impl RadixHeap {
 /// shortest paths), the settling order agrees with Dijkstra's up to one bucket.
 #[derive(Debug, Clone)]
 pub struct BucketQueue {
-    next: Vec<u32>,
-    prev: Vec<u32>,
-    slot: Vec<u32>,
+    /// Per node: its bucket list's links and its slot on the ring, side by side
+    /// (a push touches all three: one cache line instead of three).
+    links: Vec<Links>,
     heads: Vec<u32>,
     ring: usize,
     inv_width: f32,
     cur: usize,
     len: usize,
+}
+
+/// A node's entry in [`BucketQueue`]: the next and previous node of its bucket and
+/// the bucket's slot (`NONE` when not queued).
+#[derive(Debug, Clone, Copy)]
+struct Links {
+    next: u32,
+    prev: u32,
+    slot: u32,
+}
+
+impl Links {
+    const NONE: Links = Links {
+        next: NONE,
+        prev: NONE,
+        slot: NONE,
+    };
 }
 
 /// Most buckets on the ring (`heaviest edge / bucket width`); a graph needing more
@@ -196,9 +213,7 @@ impl BucketQueue {
     pub fn new(capacity: usize) -> Self {
         assert!(capacity < NONE as usize, "bucket queue capacity");
         BucketQueue {
-            next: vec![NONE; capacity],
-            prev: vec![NONE; capacity],
-            slot: vec![NONE; capacity],
+            links: vec![Links::NONE; capacity],
             heads: vec![NONE; MAX_RING],
             ring: 1,
             inv_width: 1.0,
@@ -240,7 +255,7 @@ impl BucketQueue {
     /// (`d` lower than before, and not below the bucket being settled).
     #[inline(always)]
     pub fn push_or_decrease(&mut self, node: u32, d: f32) {
-        assert!((node as usize) < self.slot.len(), "node beyond the queue");
+        assert!((node as usize) < self.links.len(), "node beyond the queue");
         // SAFETY: node is below the capacity (just asserted), and so is every node
         // queued before (each went through this check).
         unsafe { self.push_or_decrease_unchecked(node, d) }
@@ -258,33 +273,36 @@ impl BucketQueue {
         // (the caller's contract), s is masked into the ring, and the ring fits in
         // `heads` (`reset`).
         unsafe {
-            let old = *self.slot.get_unchecked(n);
+            let old = self.links.get_unchecked(n).slot;
             if old == s as u32 {
                 // Still in the same bucket (most decreases on a pixel grid are
                 // smaller than a bucket): its place in the list does not matter.
                 return;
             }
             if old != NONE {
-                let (p, x) = (*self.prev.get_unchecked(n), *self.next.get_unchecked(n));
+                let Links {
+                    prev: p, next: x, ..
+                } = *self.links.get_unchecked(n);
                 if p != NONE {
-                    *self.next.get_unchecked_mut(p as usize) = x;
+                    self.links.get_unchecked_mut(p as usize).next = x;
                 } else {
                     *self.heads.get_unchecked_mut(old as usize) = x;
                 }
                 if x != NONE {
-                    *self.prev.get_unchecked_mut(x as usize) = p;
+                    self.links.get_unchecked_mut(x as usize).prev = p;
                 }
             } else {
                 self.len += 1;
             }
             let h = *self.heads.get_unchecked(s);
-            *self.next.get_unchecked_mut(n) = h;
-            *self.prev.get_unchecked_mut(n) = NONE;
+            let l = self.links.get_unchecked_mut(n);
+            l.next = h;
+            l.prev = NONE;
             if h != NONE {
-                *self.prev.get_unchecked_mut(h as usize) = node;
+                self.links.get_unchecked_mut(h as usize).prev = node;
             }
             *self.heads.get_unchecked_mut(s) = node;
-            *self.slot.get_unchecked_mut(n) = s as u32;
+            self.links.get_unchecked_mut(n).slot = s as u32;
         }
     }
 
@@ -302,12 +320,12 @@ impl BucketQueue {
         }
         let node = self.heads[s];
         let n = node as usize;
-        let x = self.next[n];
+        let x = self.links[n].next;
         self.heads[s] = x;
         if x != NONE {
-            self.prev[x as usize] = NONE;
+            self.links[x as usize].prev = NONE;
         }
-        self.slot[n] = NONE;
+        self.links[n].slot = NONE;
         self.len -= 1;
         Some(node)
     }
@@ -356,7 +374,7 @@ unsafe fn dijkstra_buckets_avx2(
     use std::arch::x86_64::*;
     let w = graph.width;
     let n = graph.width * graph.height;
-    assert!(map.dist.len() >= n && map.parent.len() >= n && queue.slot.len() >= n);
+    assert!(map.dist.len() >= n && map.parent.len() >= n && queue.links.len() >= n);
     dijkstra_run(graph, source, queue, map, |queue, map, u, du| {
         let ui = u as usize;
         if !(ui > w && ui + w + 1 < n) {
@@ -426,7 +444,7 @@ impl PixelQueue for BucketQueue {
         let after = if h == NONE {
             NONE
         } else {
-            self.next[h as usize]
+            self.links[h as usize].next
         };
         [h, after]
     }

@@ -60,32 +60,37 @@ fn full_frame(c: &mut Criterion) {
     ] {
         let o = prepare_occluded(scene, 30);
         g.throughput(Throughput::Elements(o.foreground as u64));
+        // Only the frames in which the flow runs are timed, in turn: the sequence
+        // goes on from where the last sample left it (criterion calls the routine
+        // anew for every sample), and starts again from the same state at its end,
+        // so that every such frame counts, not just the first when a sample is one
+        // iteration long.
+        let mut t = o.start.clone();
+        let mut k = 0;
         g.bench_function(BenchmarkId::new("track_with_flow", name), |b| {
-            // Only the frames in which the flow runs are timed; the sequence runs
-            // from the same state each time, so the same frames run it.
             b.iter_custom(|iters| {
                 let mut total = std::time::Duration::ZERO;
                 let mut timed = 0u64;
                 while timed < iters {
-                    let mut t = o.start.clone();
-                    for (k, f) in o.frames.iter().enumerate() {
-                        let t0 = std::time::Instant::now();
-                        t.track(
-                            black_box(&f.depth),
-                            Some(f.intensity_view()),
-                            o.stamps[k],
-                            &mut pose,
-                        )
-                        .unwrap();
-                        let dt = t0.elapsed();
-                        if o.with_flow[k] {
-                            total += dt;
-                            timed += 1;
-                            if timed == iters {
-                                break;
-                            }
-                        }
+                    if k == o.frames.len() {
+                        t.clone_from(&o.start);
+                        k = 0;
                     }
+                    let f = &o.frames[k];
+                    let t0 = std::time::Instant::now();
+                    t.track(
+                        black_box(&f.depth),
+                        Some(f.intensity_view()),
+                        o.stamps[k],
+                        &mut pose,
+                    )
+                    .unwrap();
+                    let dt = t0.elapsed();
+                    if o.with_flow[k] {
+                        total += dt;
+                        timed += 1;
+                    }
+                    k += 1;
                 }
                 total
             })

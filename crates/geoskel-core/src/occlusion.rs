@@ -470,12 +470,10 @@ impl SegmentMaps {
                     continue;
                 }
                 let (dx, dy) = disp(x, y, i, v);
-                let tx = (x as f32 + dx).round();
-                let ty = (y as f32 + dy).round();
-                if !(tx >= 0.0 && ty >= 0.0 && tx < w as f32 && ty < h as f32) {
+                let (Some(tx), Some(ty)) = (pixel_of(x as f32 + dx, w), pixel_of(y as f32 + dy, h))
+                else {
                     continue;
-                }
-                let (tx, ty) = (tx as usize, ty as usize);
+                };
                 let j = ty * w + tx;
                 let t = self.tmp[j];
                 self.tmp[j] = if t == 0 { v } else { t.min(v) };
@@ -498,23 +496,22 @@ impl SegmentMaps {
                 let (mut px, mut py) = (x as f32, y as f32);
                 let mut src_v = 0;
                 for _ in 0..3 {
-                    let (sx, sy) = (px.round(), py.round());
-                    if !(sx >= 0.0 && sy >= 0.0 && sx < w as f32 && sy < h as f32) {
+                    let (Some(sx), Some(sy)) = (pixel_of(px, w), pixel_of(py, h)) else {
                         src_v = 0;
                         break;
-                    }
-                    let (sx, sy) = (sx as usize, sy as usize);
+                    };
                     let i = sy * w + sx;
                     src_v = m.values[i];
                     let (dx, dy) = disp(sx, sy, i, src_v);
                     px = x as f32 - dx;
                     py = y as f32 - dy;
                 }
-                let (sx, sy) = (px.round(), py.round());
-                if src_v != 0 && sx >= 0.0 && sy >= 0.0 && sx < w as f32 && sy < h as f32 {
-                    let v = m.values[sy as usize * w + sx as usize];
-                    if v != 0 {
-                        self.tmp[j] = v;
+                if src_v != 0 {
+                    if let (Some(sx), Some(sy)) = (pixel_of(px, w), pixel_of(py, h)) {
+                        let v = m.values[sy * w + sx];
+                        if v != 0 {
+                            self.tmp[j] = v;
+                        }
                     }
                 }
             }
@@ -911,6 +908,24 @@ fn dilate(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
     }
 }
 
+/// The pixel index (of `n`) that `x` rounds to (half away from zero, as
+/// [`f32::round`]), if inside `0..n` (`None` for NaN): the same as rounding and then
+/// testing the range, without the call to `roundf` that `f32::round` is on a CPU
+/// without SSE4.1. Adding the largest float below ½ (with `x`'s sign) and
+/// truncating is LLVM's own lowering of `round` with SSE4.1 (checked against
+/// `f32::round` over every 32-bit pattern for several `n`, and in a property test).
+/// `n` at most 2²³.
+#[inline(always)]
+pub(crate) fn pixel_of(x: f32, n: usize) -> Option<usize> {
+    // round(x) ≥ 0 ⇔ x > −½; round(x) < n ⇔ x < n − ½ (both false for NaN).
+    if x > -0.5 && x < n as f32 - 0.5 {
+        // (Below 0 the sum is in (−1, −½) and saturates to 0, as −0.0 would.)
+        Some((x + f32::from_bits(0x3EFF_FFFF).copysign(x)) as usize)
+    } else {
+        None
+    }
+}
+
 /// 3×3 erosion over `r`: a pixel stays (with its own value) when its whole 3×3
 /// neighbourhood inside the image is nonzero.
 fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
@@ -959,6 +974,55 @@ fn reconstruct(eroded: &[u16], orig: &[u16], dst: &mut [u16], w: usize, h: usize
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// [`pixel_of`] as first written: round, then test the range.
+    fn pixel_of_reference(x: f32, n: usize) -> Option<usize> {
+        let s = x.round();
+        (s >= 0.0 && s < n as f32).then_some(s as usize)
+    }
+
+    proptest! {
+        #[test]
+        fn pixel_rounding_matches_round_then_range(bits in any::<u32>(), near in -3.0f32..3.0, k in 0usize..700, n in 1usize..5000) {
+            // Any bit pattern (NaN, infinities, huge, tiny), and values about every
+            // half-integer up to n (the ties and the floats next to them).
+            let x = f32::from_bits(bits);
+            prop_assert_eq!(pixel_of(x, n), pixel_of_reference(x, n));
+            let t = k as f32 + 0.5 + near;
+            for y in [t, -t, f32::from_bits(t.to_bits() + 1), f32::from_bits(t.to_bits() - 1)] {
+                prop_assert_eq!(pixel_of(y, n), pixel_of_reference(y, n), "{} of {}", y, n);
+            }
+        }
+    }
+
+    #[test]
+    fn pixel_rounding_at_the_ties() {
+        for n in [1usize, 2, 204, 640] {
+            for k in -2i32..=(n as i32 + 2) {
+                let tie = k as f32 - 0.5;
+                for x in [
+                    tie,
+                    f32::from_bits(tie.to_bits().wrapping_sub(1)),
+                    f32::from_bits(tie.to_bits() + 1),
+                    k as f32,
+                    -0.0,
+                    0.0,
+                ] {
+                    assert_eq!(pixel_of(x, n), pixel_of_reference(x, n), "{x} of {n}");
+                }
+            }
+        }
+        for x in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            f32::MIN,
+        ] {
+            assert_eq!(pixel_of(x, 640), None);
+        }
+    }
 
     #[test]
     fn gray_images_from_every_kind_of_intensity() {

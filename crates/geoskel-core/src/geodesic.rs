@@ -589,6 +589,18 @@ pub fn geodesic_update(
     heap: &mut RadixHeap,
     map: &mut GeodesicMap,
 ) -> bool {
+    update_impl(graph, first_bridge, heap, map, true)
+}
+
+/// [`geodesic_update`], its settling loop vectorised (`wide`, where the processor
+/// has AVX2) or the plain one (the reference the property test holds it to).
+fn update_impl(
+    graph: &Graph,
+    first_bridge: usize,
+    heap: &mut RadixHeap,
+    map: &mut GeodesicMap,
+    wide: bool,
+) -> bool {
     debug_assert!(first_bridge % 2 == 0);
     let Some(cuts) = graph.cuts() else {
         return false;
@@ -661,19 +673,6 @@ pub fn geodesic_update(
     }
     let kept = map.settled;
     let mut nearer = false;
-    let mut relax = |map: &mut GeodesicMap, heap: &mut RadixHeap, u: u32, v: usize, nd: f32| {
-        if nd < map.dist[v] {
-            if map.mark[v] != stamp {
-                // Newly reached, or a kept pixel brought nearer (still in the
-                // order: moved to its end below).
-                nearer |= map.dist[v].is_finite();
-                map.mark[v] = stamp;
-            }
-            map.dist[v] = nd;
-            map.parent[v] = u;
-            heap.push_or_decrease(v as u32, nd.to_bits());
-        }
-    };
     let new = &graph.bridges[first_bridge.min(graph.bridges.len())..];
     for pair in new.chunks_exact(2) {
         let (a, b) = (pair[1].to as usize, pair[0].to as usize);
@@ -681,17 +680,24 @@ pub fn geodesic_update(
         for (u, v) in [(a, b), (b, a)] {
             let du = map.dist[u];
             if du.is_finite() {
-                relax(map, heap, u as u32, v, du + w);
+                relax_update(map, heap, stamp, &mut nearer, u as u32, v, du + w);
             }
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    if wide && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        nearer |= unsafe { settle_update_avx2(graph, heap, map, stamp) };
+    }
+    // (Without AVX2, or as the reference: all of it here; after the vectorised
+    // loop the heap is empty.)
     while let Some((u, _)) = heap.pop() {
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
         let du = map.dist[ui];
         for (v, w) in graph.links(ui) {
-            relax(map, heap, u, v, du + w);
+            relax_update(map, heap, stamp, &mut nearer, u, v, du + w);
         }
     }
     if nearer {
@@ -709,6 +715,106 @@ pub fn geodesic_update(
     // A pixel settled anew can lower the summaries of the blocks it left.
     map.summarise_from(if lost > 0 || nearer { 0 } else { old });
     true
+}
+
+/// One relaxation of [`geodesic_update`]: `v` at `nd` through `u` if nearer,
+/// marked as settled anew (`nearer` set when it had a distance: a kept pixel
+/// brought nearer, still in the order, moved to its end afterwards).
+#[inline(always)]
+fn relax_update(
+    map: &mut GeodesicMap,
+    heap: &mut RadixHeap,
+    stamp: u32,
+    nearer: &mut bool,
+    u: u32,
+    v: usize,
+    nd: f32,
+) {
+    if nd < map.dist[v] {
+        if map.mark[v] != stamp {
+            *nearer |= map.dist[v].is_finite();
+            map.mark[v] = stamp;
+        }
+        map.dist[v] = nd;
+        map.parent[v] = u;
+        heap.push_or_decrease(v as u32, nd.to_bits());
+    }
+}
+
+/// [`geodesic_update`]'s settling loop with each node's eight grid relaxations
+/// screened at once (AVX2), as [`dijkstra_buckets_avx2`] does: `d(u) + w` against
+/// the neighbours' distances in one comparison, then only the improved neighbours
+/// relaxed, in the plain loop's order (grid edges by direction, then bridges), so
+/// the same heap operations, distances, parents, marks and order. Nodes in the
+/// image's first and last rows take the plain path. Returns whether a kept pixel
+/// was brought nearer.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn settle_update_avx2(
+    graph: &Graph,
+    heap: &mut RadixHeap,
+    map: &mut GeodesicMap,
+    stamp: u32,
+) -> bool {
+    use std::arch::x86_64::*;
+    let w = graph.width;
+    let n = graph.width * graph.height;
+    assert!(map.dist.len() >= n && graph.weights.len() >= n);
+    let mut nearer = false;
+    while let Some((u, _)) = heap.pop() {
+        let ui = u as usize;
+        map.order[map.settled] = u;
+        map.settled += 1;
+        let du = map.dist[ui];
+        if !(ui > w && ui + w + 1 < n) {
+            for (v, wt) in graph.links(ui) {
+                relax_update(map, heap, stamp, &mut nearer, u, v, du + wt);
+            }
+            continue;
+        }
+        let ws = &graph.weights[ui];
+        // SAFETY: every neighbour index ui ± w ± 1 lies in 0..n (checked just
+        // above), and `dist` holds n values (asserted before the loop).
+        let (mut m, nd) = unsafe {
+            let nd = _mm256_add_ps(_mm256_set1_ps(du), _mm256_loadu_ps(ws.as_ptr()));
+            let d = map.dist.as_ptr().add(ui);
+            let dv = _mm256_setr_ps(
+                *d.sub(w + 1),
+                *d.sub(w),
+                *d.sub(w - 1),
+                *d.sub(1),
+                *d.add(1),
+                *d.add(w - 1),
+                *d.add(w),
+                *d.add(w + 1),
+            );
+            let mut out = [0.0f32; 8];
+            _mm256_storeu_ps(out.as_mut_ptr(), nd);
+            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(nd, dv)) as u32;
+            (m, out)
+        };
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let v = (ui as isize + graph.offsets[k]) as usize;
+            relax_update(map, heap, stamp, &mut nearer, u, v, nd[k]);
+        }
+        let mut b = graph.bridge_head[ui];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            b = br.next;
+            relax_update(
+                map,
+                heap,
+                stamp,
+                &mut nearer,
+                u,
+                br.to as usize,
+                du + br.weight,
+            );
+        }
+    }
+    nearer
 }
 
 /// Distances and the shortest-path tree of one Dijkstra run on the pixel grid.
@@ -1248,10 +1354,25 @@ mod tests {
                         }
                     }
                 }
+                // The plain settling loop on a copy: the vectorised one matches it
+                // in everything (distances, parents, marks, order, summaries).
+                let mut plain = got.clone();
+                let plain_ok = update_impl(&g, from, &mut heap, &mut plain, false);
                 if !geodesic_update(&g, from, &mut heap, &mut got) {
                     // More cuts than the graph's log holds: the caller's fallback.
                     prop_assert!(g.cuts().is_none());
+                    prop_assert!(!plain_ok);
                     geodesic_grid(&g, src, &mut heap, &mut got);
+                } else {
+                    prop_assert!(plain_ok);
+                    let a: Vec<u32> = got.dist.iter().map(|d| d.to_bits()).collect();
+                    let b: Vec<u32> = plain.dist.iter().map(|d| d.to_bits()).collect();
+                    prop_assert_eq!(a, b);
+                    prop_assert_eq!(&got.parent[..], &plain.parent[..]);
+                    prop_assert_eq!(&got.mark[..], &plain.mark[..]);
+                    prop_assert_eq!(got.reached(), plain.reached());
+                    prop_assert_eq!(&got.block_max[..got.blocks], &plain.block_max[..plain.blocks]);
+                    prop_assert_eq!(&got.block_min[..got.blocks], &plain.block_min[..plain.blocks]);
                 }
                 // Parents before children in the order.
                 let mut pos = vec![usize::MAX; w * h];

@@ -226,14 +226,40 @@ fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow) {
         ..
     } = flow;
     let terms = [&ex[..], &ey[..], &et[..], &inv[..]];
-    for it in 0..iterations {
-        if it % 2 == 0 {
-            sweep(w, roi, terms, (u, v), (u2, v2));
+    if roi.is_empty() {
+        return;
+    }
+    // Several iterations per pass over the rows, each a row behind the one before:
+    // row t of the first, row t − 1 of the second, ... (iteration s + 1 needs rows
+    // t − s − 2 ..= t − s of iteration s, all done; iteration s never reads a row
+    // that s + 2, writing the same buffer, has overwritten), so that the later
+    // ones find their rows still in the L1 cache. The same values as iteration
+    // after iteration.
+    let mut left = iterations - iterations % 2;
+    while left > 0 {
+        let stages = if left >= 8 {
+            8
+        } else if left >= 4 {
+            4
         } else {
-            sweep(w, roi, terms, (u2, v2), (u, v));
+            2
+        };
+        for t in roi.y0..roi.y1 + stages - 1 {
+            for s in 0..stages {
+                let Some(y) = t.checked_sub(s).filter(|&y| y >= roi.y0 && y < roi.y1) else {
+                    continue;
+                };
+                if s % 2 == 0 {
+                    sweep_row(w, roi, terms, (u, v), (u2, v2), y);
+                } else {
+                    sweep_row(w, roi, terms, (u2, v2), (u, v), y);
+                }
+            }
         }
+        left -= stages;
     }
     if iterations % 2 == 1 {
+        sweep(w, roi, terms, (u, v), (u2, v2));
         for y in roi.y0..roi.y1 {
             let r = y * w + roi.x0..y * w + roi.x1;
             u[r.clone()].copy_from_slice(&u2[r.clone()]);
@@ -247,11 +273,26 @@ fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow) {
 fn sweep(
     w: usize,
     roi: Roi,
-    [ex, ey, et, inv]: [&[f32]; 4],
+    terms: [&[f32]; 4],
     (u, v): (&[f32], &[f32]),
     (u2, v2): (&mut [f32], &mut [f32]),
 ) {
     for y in roi.y0..roi.y1 {
+        sweep_row(w, roi, terms, (u, v), (&mut *u2, &mut *v2), y);
+    }
+}
+
+/// Row `y` of one Jacobi iteration from `(u, v)` into `(u2, v2)` over `roi`.
+#[inline(always)]
+fn sweep_row(
+    w: usize,
+    roi: Roi,
+    [ex, ey, et, inv]: [&[f32]; 4],
+    (u, v): (&[f32], &[f32]),
+    (u2, v2): (&mut [f32], &mut [f32]),
+    y: usize,
+) {
+    {
         let ym = if y > roi.y0 { y - 1 } else { y };
         let yp = if y + 1 < roi.y1 { y + 1 } else { y };
         #[inline(always)]
@@ -277,7 +318,7 @@ fn sweep(
             v2[i] = b;
         }
         if roi.x1 - roi.x0 < 3 {
-            continue;
+            return;
         }
         // Interior columns x0+1 .. x1-1.
         let (a, b) = (roi.x0 + 1, roi.x1 - 1);
@@ -1520,6 +1561,65 @@ mod tests {
                     + 0.1 * ((x - y) * 0.21).cos()
             })
             .collect()
+    }
+
+    /// The Jacobi iterations one after the other, each a whole sweep (what
+    /// [`iterate`] interleaves row by row).
+    fn iterate_one_by_one(iterations: usize, roi: Roi, flow: &mut Flow) {
+        let w = flow.width;
+        let Flow {
+            u,
+            v,
+            ex,
+            ey,
+            et,
+            inv,
+            u2,
+            v2,
+            ..
+        } = flow;
+        let terms = [&ex[..], &ey[..], &et[..], &inv[..]];
+        for it in 0..iterations {
+            if it % 2 == 0 {
+                sweep(w, roi, terms, (u, v), (u2, v2));
+            } else {
+                sweep(w, roi, terms, (u2, v2), (u, v));
+            }
+        }
+        if iterations % 2 == 1 {
+            for y in roi.y0..roi.y1 {
+                let r = y * w + roi.x0..y * w + roi.x1;
+                u[r.clone()].copy_from_slice(&u2[r.clone()]);
+                v[r.clone()].copy_from_slice(&v2[r]);
+            }
+        }
+    }
+
+    proptest! {
+        /// Iterations interleaved row by row (two, four or eight to a pass) give
+        /// the values of one sweep after another, bit for bit, inside any region
+        /// (pixels outside it untouched).
+        #[test]
+        fn interleaved_iterations_match_one_by_one(w in 1usize..30, h in 1usize..30,
+                                                  corners in any::<[u8; 4]>(),
+                                                  seed in any::<u64>(), iters in 0usize..24) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 40) as f32 / (1u64 << 24) as f32 };
+            let (xa, xb) = (corners[0] as usize % w, corners[1] as usize % w);
+            let (ya, yb) = (corners[2] as usize % h, corners[3] as usize % h);
+            let roi = Roi { x0: xa.min(xb), y0: ya.min(yb), x1: xa.max(xb) + 1, y1: ya.max(yb) + 1 };
+            let mut f = Flow::new(w, h);
+            for b in [&mut f.u, &mut f.v, &mut f.ex, &mut f.ey, &mut f.et, &mut f.u2, &mut f.v2] {
+                b.iter_mut().for_each(|x| *x = rnd() - 0.5);
+            }
+            f.inv.iter_mut().for_each(|x| *x = 1.0 / (0.01 + rnd()));
+            let mut g = f.clone();
+            iterate(iters, roi, &mut f);
+            iterate_one_by_one(iters, roi, &mut g);
+            let bits = |b: &[f32]| b.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&f.u), bits(&g.u));
+            prop_assert_eq!(bits(&f.v), bits(&g.v));
+        }
     }
 
     proptest! {

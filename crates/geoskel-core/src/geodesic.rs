@@ -244,6 +244,37 @@ impl BucketQueue {
         true
     }
 
+    /// [`BucketQueue::reset`] for a Dijkstra whose first nodes lie anywhere in
+    /// `[lo, hi]` (an update's seeds), not at one source: the ring spans that
+    /// range and the heaviest edge, and the scan starts at `lo`'s bucket. False
+    /// when that takes more than [`MAX_RING`] buckets.
+    pub fn reset_span(&mut self, lightest: f32, heaviest: f32, lo: f32, hi: f32) -> bool {
+        debug_assert!(self.len == 0);
+        let width = lightest * 0.99;
+        if !(width > 0.0 && width.is_finite() && heaviest.is_finite()) {
+            return false;
+        }
+        if !(lo >= 0.0 && hi >= lo && (hi + heaviest).is_finite()) {
+            return false;
+        }
+        let inv = 1.0 / width;
+        let span = (hi + heaviest) * inv - lo * inv;
+        if !(span < MAX_RING as f32) {
+            return false;
+        }
+        let first = (lo * inv) as u32 as usize;
+        let last = ((hi + heaviest) * inv) as u32 as usize;
+        let ring = (last - first + 3).next_power_of_two();
+        if ring > MAX_RING {
+            return false;
+        }
+        self.heads[..self.ring.max(ring)].fill(NONE);
+        self.ring = ring;
+        self.inv_width = inv;
+        self.cur = first;
+        true
+    }
+
     #[inline]
     fn bucket(&self, d: f32) -> usize {
         // Through u32: one conversion instruction (distances over the bucket width
@@ -589,14 +620,33 @@ pub fn geodesic_update(
     heap: &mut RadixHeap,
     map: &mut GeodesicMap,
 ) -> bool {
-    update_impl(graph, first_bridge, heap, map, true)
+    update_impl(graph, first_bridge, None, heap, map, true)
 }
 
-/// [`geodesic_update`], its settling loop vectorised (`wide`, where the processor
-/// has AVX2) or the plain one (the reference the property test holds it to).
+/// [`geodesic_update`] on the bucket queue where the span of the distances to
+/// settle allows it (at most [`MAX_RING`] buckets from the lowest seed to the
+/// highest plus the heaviest edge), else on the radix heap: the same distances bit
+/// for bit (each the least sum over its neighbours, as any exact Dijkstra finds
+/// it), the settling order agreeing with the heap's up to one bucket (so a parent
+/// can differ where equal sums tie, as between a run from scratch and an update).
+#[must_use = "false means the map was not updated: run from scratch"]
+pub fn geodesic_update_fast(
+    graph: &Graph,
+    first_bridge: usize,
+    queue: &mut BucketQueue,
+    heap: &mut RadixHeap,
+    map: &mut GeodesicMap,
+) -> bool {
+    update_impl(graph, first_bridge, Some(queue), heap, map, true)
+}
+
+/// [`geodesic_update`] (`queue` `None`) or [`geodesic_update_fast`], its settling
+/// loop vectorised (`wide`, where the processor has AVX2) or the plain one (the
+/// reference the property test holds it to).
 fn update_impl(
     graph: &Graph,
     first_bridge: usize,
+    queue: Option<&mut BucketQueue>,
     heap: &mut RadixHeap,
     map: &mut GeodesicMap,
     wide: bool,
@@ -646,7 +696,8 @@ fn update_impl(
         for &v in &map.stack[..lost] {
             map.dist[v as usize] = f32::INFINITY;
         }
-        // Each lost pixel from its neighbours that kept their distances.
+        // Each lost pixel from its neighbours that kept their distances (queued
+        // below).
         for n in 0..lost {
             let v = map.stack[n] as usize;
             for (u, w) in graph.links(v) {
@@ -655,9 +706,6 @@ fn update_impl(
                     map.dist[v] = nd;
                     map.parent[v] = u as u32;
                 }
-            }
-            if map.dist[v].is_finite() {
-                heap.push_or_decrease(v as u32, map.dist[v].to_bits());
             }
         }
         // The order without them.
@@ -672,34 +720,46 @@ fn update_impl(
         map.settled = kept;
     }
     let kept = map.settled;
-    let mut nearer = false;
     let new = &graph.bridges[first_bridge.min(graph.bridges.len())..];
-    for pair in new.chunks_exact(2) {
-        let (a, b) = (pair[1].to as usize, pair[0].to as usize);
-        let w = pair[0].weight;
-        for (u, v) in [(a, b), (b, a)] {
-            let du = map.dist[u];
-            if du.is_finite() {
-                relax_update(map, heap, stamp, &mut nearer, u as u32, v, du + w);
+    let nearer = match queue {
+        // The radix heap, the seeds queued as they come.
+        None => settle_update(graph, heap, map, stamp, lost, new, wide, false),
+        Some(q) => {
+            // The new bridges' relaxations first, unqueued; then the bucket queue
+            // if the seeds' span fits its ring (the lost pixels with a distance
+            // again and the bridges' ends that got a new one), else the heap.
+            let mut nearer = false;
+            for pair in new.chunks_exact(2) {
+                let (a, b) = (pair[1].to as usize, pair[0].to as usize);
+                let w = pair[0].weight;
+                for (u, v) in [(a, b), (b, a)] {
+                    let du = map.dist[u];
+                    if du.is_finite() {
+                        relax_unqueued(map, stamp, &mut nearer, u as u32, v, du + w);
+                    }
+                }
             }
+            let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+            let seeds = map.stack[..lost]
+                .iter()
+                .copied()
+                .chain(new.iter().map(|b| b.to));
+            for v in seeds {
+                let d = map.dist[v as usize];
+                if map.mark[v as usize] == stamp && d.is_finite() {
+                    lo = lo.min(d);
+                    hi = hi.max(d);
+                }
+            }
+            let (light, heavy) = graph.weight_range;
+            nearer
+                | if graph.edges > 0 && lo.is_finite() && q.reset_span(light, heavy, lo, hi) {
+                    settle_update(graph, q, map, stamp, lost, new, wide, true)
+                } else {
+                    settle_update(graph, heap, map, stamp, lost, new, wide, true)
+                }
         }
-    }
-    #[cfg(target_arch = "x86_64")]
-    if wide && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2 (checked just above).
-        nearer |= unsafe { settle_update_avx2(graph, heap, map, stamp) };
-    }
-    // (Without AVX2, or as the reference: all of it here; after the vectorised
-    // loop the heap is empty.)
-    while let Some((u, _)) = heap.pop() {
-        let ui = u as usize;
-        map.order[map.settled] = u;
-        map.settled += 1;
-        let du = map.dist[ui];
-        for (v, w) in graph.links(ui) {
-            relax_update(map, heap, stamp, &mut nearer, u, v, du + w);
-        }
-    }
+    };
     if nearer {
         // Kept pixels brought nearer are in the order twice: drop the first.
         let mut n = 0;
@@ -717,13 +777,90 @@ fn update_impl(
     true
 }
 
+/// The settling of [`geodesic_update`] on `queue`: the lost pixels with a
+/// distance again and the new bridges' relaxations queued, then Dijkstra's loop
+/// until the queue is empty (vectorised where `wide` and the processor has AVX2).
+/// Returns whether a kept pixel was brought nearer.
+/// With `relaxed`, the bridges' relaxations are done (unqueued): their ends that
+/// got a new distance are queued instead.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn settle_update<Q: PixelQueue>(
+    graph: &Graph,
+    queue: &mut Q,
+    map: &mut GeodesicMap,
+    stamp: u32,
+    lost: usize,
+    new: &[crate::graph::Bridge],
+    wide: bool,
+    relaxed: bool,
+) -> bool {
+    for n in 0..lost {
+        let v = map.stack[n];
+        let d = map.dist[v as usize];
+        if d.is_finite() {
+            queue.push_or_decrease(v, d);
+        }
+    }
+    let mut nearer = false;
+    if relaxed {
+        for b in new {
+            let (v, d) = (b.to, map.dist[b.to as usize]);
+            if map.mark[v as usize] == stamp && d.is_finite() {
+                queue.push_or_decrease(v, d);
+            }
+        }
+    }
+    // (Else the bridges' relaxations, queued as they come.)
+    for pair in new.chunks_exact(2).filter(|_| !relaxed) {
+        let (a, b) = (pair[1].to as usize, pair[0].to as usize);
+        let w = pair[0].weight;
+        for (u, v) in [(a, b), (b, a)] {
+            let du = map.dist[u];
+            if du.is_finite() {
+                relax_update(map, queue, stamp, &mut nearer, u as u32, v, du + w);
+            }
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if wide && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        nearer |= unsafe { settle_update_avx2(graph, queue, map, stamp) };
+    }
+    // (Without AVX2, or as the reference: all of it here; after the vectorised
+    // loop the queue is empty.)
+    while let Some(u) = queue.pop() {
+        let ui = u as usize;
+        map.order[map.settled] = u;
+        map.settled += 1;
+        let du = map.dist[ui];
+        for (v, w) in graph.links(ui) {
+            relax_update(map, queue, stamp, &mut nearer, u, v, du + w);
+        }
+    }
+    nearer
+}
+
+/// [`relax_update`] without queueing `v`.
+#[inline(always)]
+fn relax_unqueued(map: &mut GeodesicMap, stamp: u32, nearer: &mut bool, u: u32, v: usize, nd: f32) {
+    if nd < map.dist[v] {
+        if map.mark[v] != stamp {
+            *nearer |= map.dist[v].is_finite();
+            map.mark[v] = stamp;
+        }
+        map.dist[v] = nd;
+        map.parent[v] = u;
+    }
+}
+
 /// One relaxation of [`geodesic_update`]: `v` at `nd` through `u` if nearer,
 /// marked as settled anew (`nearer` set when it had a distance: a kept pixel
 /// brought nearer, still in the order, moved to its end afterwards).
 #[inline(always)]
-fn relax_update(
+fn relax_update<Q: PixelQueue>(
     map: &mut GeodesicMap,
-    heap: &mut RadixHeap,
+    queue: &mut Q,
     stamp: u32,
     nearer: &mut bool,
     u: u32,
@@ -737,7 +874,7 @@ fn relax_update(
         }
         map.dist[v] = nd;
         map.parent[v] = u;
-        heap.push_or_decrease(v as u32, nd.to_bits());
+        queue.push_or_decrease(v as u32, nd);
     }
 }
 
@@ -750,9 +887,9 @@ fn relax_update(
 /// was brought nearer.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn settle_update_avx2(
+unsafe fn settle_update_avx2<Q: PixelQueue>(
     graph: &Graph,
-    heap: &mut RadixHeap,
+    heap: &mut Q,
     map: &mut GeodesicMap,
     stamp: u32,
 ) -> bool {
@@ -761,7 +898,7 @@ unsafe fn settle_update_avx2(
     let n = graph.width * graph.height;
     assert!(map.dist.len() >= n && graph.weights.len() >= n);
     let mut nearer = false;
-    while let Some((u, _)) = heap.pop() {
+    while let Some(u) = heap.pop() {
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
@@ -1317,9 +1454,13 @@ mod tests {
                                                                seed in any::<u64>(), holes in 0u64..4,
                                                                first in 0usize..3, more in 0usize..6,
                                                                cuts in 0usize..20,
-                                                               border in any::<bool>()) {
+                                                               border in any::<bool>(),
+                                                               buckets in any::<bool>()) {
             let (mut g, src, mut rnd, mut heap, mut got) =
                 random_case(w, h, seed, holes, border, first);
+            // On the radix heap (`geodesic_update`) or the bucket queue where it
+            // can (`geodesic_update_fast`).
+            let (mut q, mut q2) = (BucketQueue::new(w * h), BucketQueue::new(w * h));
             for round in 0..3 {
                 let from = g.bridges.len();
                 for _ in 0..more {
@@ -1357,8 +1498,14 @@ mod tests {
                 // The plain settling loop on a copy: the vectorised one matches it
                 // in everything (distances, parents, marks, order, summaries).
                 let mut plain = got.clone();
-                let plain_ok = update_impl(&g, from, &mut heap, &mut plain, false);
-                if !geodesic_update(&g, from, &mut heap, &mut got) {
+                let plain_ok =
+                    update_impl(&g, from, buckets.then_some(&mut q2), &mut heap, &mut plain, false);
+                let ok = if buckets {
+                    geodesic_update_fast(&g, from, &mut q, &mut heap, &mut got)
+                } else {
+                    geodesic_update(&g, from, &mut heap, &mut got)
+                };
+                if !ok {
                     // More cuts than the graph's log holds: the caller's fallback.
                     prop_assert!(g.cuts().is_none());
                     prop_assert!(!plain_ok);

@@ -9,7 +9,7 @@ use crate::camera::{Intrinsics, Projection};
 use crate::error::{Error, Result};
 use crate::fit::FitConfig;
 use crate::flow::FlowPyramid;
-use crate::geodesic::{geodesic_fast, geodesic_update, BucketQueue, GeodesicMap, RadixHeap};
+use crate::geodesic::{geodesic_fast, geodesic_update_fast, BucketQueue, GeodesicMap, RadixHeap};
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
@@ -779,7 +779,13 @@ impl Tracker {
             }
             // The distances from the centre again, over the new bridges only (the
             // same as a run from scratch; a full run should the update decline).
-            if !geodesic_update(&self.graph, first, &mut self.heap, &mut self.map) {
+            if !geodesic_update_fast(
+                &self.graph,
+                first,
+                &mut self.buckets,
+                &mut self.heap,
+                &mut self.map,
+            ) {
                 if let Some(c) = self.center_node {
                     self.geodesics_from(c);
                 }
@@ -1394,7 +1400,13 @@ impl Tracker {
         let c = self.nearest_to_centroid(lost)?;
         // From the same centre, only what the cuts and bridges changed.
         if !(self.center_node == Some(c)
-            && geodesic_update(&self.graph, first_bridge, &mut self.heap, &mut self.map))
+            && geodesic_update_fast(
+                &self.graph,
+                first_bridge,
+                &mut self.buckets,
+                &mut self.heap,
+                &mut self.map,
+            ))
         {
             self.center_node = Some(c);
             self.geodesics_from(c);

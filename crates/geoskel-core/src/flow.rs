@@ -196,23 +196,28 @@ fn update(flow_ex: f32, flow_ey: f32, et: f32, inv: f32, ub: f32, vb: f32) -> (f
 /// iterations). On x86-64 processors with AVX2 the same code runs compiled for it
 /// (twice the lanes, the same IEEE operations: the same bits).
 fn iterate(iterations: usize, roi: Roi, flow: &mut Flow) {
+    iterate_from(iterations, roi, flow, INTERLEAVE_MIN_PX);
+}
+
+/// [`iterate`], interleaving the iterations in regions of at least `min_px` pixels.
+fn iterate_from(iterations: usize, roi: Roi, flow: &mut Flow, min_px: usize) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { iterate_avx2(iterations, roi, flow) };
+        unsafe { iterate_avx2(iterations, roi, flow, min_px) };
         return;
     }
-    iterate_impl(iterations, roi, flow);
+    iterate_impl(iterations, roi, flow, min_px);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn iterate_avx2(iterations: usize, roi: Roi, flow: &mut Flow) {
-    iterate_impl(iterations, roi, flow);
+unsafe fn iterate_avx2(iterations: usize, roi: Roi, flow: &mut Flow, min_px: usize) {
+    iterate_impl(iterations, roi, flow, min_px);
 }
 
 #[inline(always)]
-fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow) {
+fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow, min_px: usize) {
     let w = flow.width;
     let Flow {
         u,
@@ -235,7 +240,15 @@ fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow) {
     // that s + 2, writing the same buffer, has overwritten), so that the later
     // ones find their rows still in the L1 cache. The same values as iteration
     // after iteration.
+    // (In a small region, whose buffers stay in the L2 cache, one sweep after
+    // another: ToF's person box 1.18 → 1.30 ms interleaved.)
+    let small = (roi.x1 - roi.x0) * (roi.y1 - roi.y0) < min_px;
     let mut left = iterations - iterations % 2;
+    while small && left > 0 {
+        sweep(w, roi, terms, (u, v), (u2, v2));
+        sweep(w, roi, terms, (u2, v2), (u, v));
+        left -= 2;
+    }
     while left > 0 {
         let stages = if left >= 8 {
             8
@@ -267,6 +280,10 @@ fn iterate_impl(iterations: usize, roi: Roi, flow: &mut Flow) {
         }
     }
 }
+
+/// The region (pixels) from which [`iterate`] interleaves its iterations: about
+/// 1 MB of the eight buffers' rows.
+const INTERLEAVE_MIN_PX: usize = 32_768;
 
 /// One Jacobi iteration from the field `(u, v)` into `(u2, v2)` over `roi`.
 #[inline(always)]
@@ -1602,7 +1619,8 @@ mod tests {
         #[test]
         fn interleaved_iterations_match_one_by_one(w in 1usize..30, h in 1usize..30,
                                                   corners in any::<[u8; 4]>(),
-                                                  seed in any::<u64>(), iters in 0usize..24) {
+                                                  seed in any::<u64>(), iters in 0usize..24,
+                                                  interleave in any::<bool>()) {
             let mut s = seed | 1;
             let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 40) as f32 / (1u64 << 24) as f32 };
             let (xa, xb) = (corners[0] as usize % w, corners[1] as usize % w);
@@ -1614,7 +1632,7 @@ mod tests {
             }
             f.inv.iter_mut().for_each(|x| *x = 1.0 / (0.01 + rnd()));
             let mut g = f.clone();
-            iterate(iters, roi, &mut f);
+            iterate_from(iters, roi, &mut f, if interleave { 0 } else { usize::MAX });
             iterate_one_by_one(iters, roi, &mut g);
             let bits = |b: &[f32]| b.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&f.u), bits(&g.u));

@@ -402,7 +402,6 @@ unsafe fn dijkstra_buckets_avx2(
     queue: &mut BucketQueue,
     map: &mut GeodesicMap,
 ) {
-    use std::arch::x86_64::*;
     let w = graph.width;
     let n = graph.width * graph.height;
     assert!(map.dist.len() >= n && map.parent.len() >= n && queue.links.len() >= n);
@@ -412,27 +411,9 @@ unsafe fn dijkstra_buckets_avx2(
             relax_scalar(graph, queue, map, u, du);
             return;
         }
-        let ws = &graph.weights[ui];
-        // SAFETY: every neighbour index ui ± w ± 1 lies in 0..n (checked just
-        // above), and `dist` holds n values (asserted before the run).
-        let (mut m, nd) = unsafe {
-            let nd = _mm256_add_ps(_mm256_set1_ps(du), _mm256_loadu_ps(ws.as_ptr()));
-            let d = map.dist.as_ptr().add(ui);
-            let dv = _mm256_setr_ps(
-                *d.sub(w + 1),
-                *d.sub(w),
-                *d.sub(w - 1),
-                *d.sub(1),
-                *d.add(1),
-                *d.add(w - 1),
-                *d.add(w),
-                *d.add(w + 1),
-            );
-            let mut out = [0.0f32; 8];
-            _mm256_storeu_ps(out.as_mut_ptr(), nd);
-            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(nd, dv)) as u32;
-            (m, out)
-        };
+        // SAFETY: ui is inside the image's inner rows (checked just above), and
+        // `dist` holds n values (asserted before the run).
+        let (mut m, nd) = unsafe { improved8(graph, &map.dist, ui, du) };
         while m != 0 {
             let k = m.trailing_zeros() as usize;
             m &= m - 1;
@@ -446,6 +427,42 @@ unsafe fn dijkstra_buckets_avx2(
             }
         }
     });
+}
+
+/// The eight tentative distances `du + w` of pixel `ui`'s grid edges, and the mask
+/// of those below the neighbours' distances (in direction order; a missing edge's
+/// infinite weight never is), in one comparison.
+///
+/// # Safety
+/// The processor has AVX2; `ui` lies in rows 1 ..= height − 2 with a column
+/// neighbour each side (`width < ui` and `ui + width + 1 < width × height`), and
+/// `dist` holds `width × height` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn improved8(graph: &Graph, dist: &[f32], ui: usize, du: f32) -> (u32, [f32; 8]) {
+    use std::arch::x86_64::*;
+    let w = graph.width;
+    let ws = &graph.weights[ui];
+    // SAFETY: every neighbour index ui ± w ± 1 lies in 0..n (the caller's contract).
+    unsafe {
+        let nd = _mm256_add_ps(_mm256_set1_ps(du), _mm256_loadu_ps(ws.as_ptr()));
+        let d = dist.as_ptr().add(ui);
+        let dv = _mm256_setr_ps(
+            *d.sub(w + 1),
+            *d.sub(w),
+            *d.sub(w - 1),
+            *d.sub(1),
+            *d.add(1),
+            *d.add(w - 1),
+            *d.add(w),
+            *d.add(w + 1),
+        );
+        let mut out = [0.0f32; 8];
+        _mm256_storeu_ps(out.as_mut_ptr(), nd);
+        let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(nd, dv)) as u32;
+        (m, out)
+    }
 }
 
 /// A priority queue of pixels by distance, as Dijkstra on the grid uses it.
@@ -893,7 +910,6 @@ unsafe fn settle_update_avx2<Q: PixelQueue>(
     map: &mut GeodesicMap,
     stamp: u32,
 ) -> bool {
-    use std::arch::x86_64::*;
     let w = graph.width;
     let n = graph.width * graph.height;
     assert!(map.dist.len() >= n && graph.weights.len() >= n);
@@ -909,27 +925,9 @@ unsafe fn settle_update_avx2<Q: PixelQueue>(
             }
             continue;
         }
-        let ws = &graph.weights[ui];
-        // SAFETY: every neighbour index ui ± w ± 1 lies in 0..n (checked just
-        // above), and `dist` holds n values (asserted before the loop).
-        let (mut m, nd) = unsafe {
-            let nd = _mm256_add_ps(_mm256_set1_ps(du), _mm256_loadu_ps(ws.as_ptr()));
-            let d = map.dist.as_ptr().add(ui);
-            let dv = _mm256_setr_ps(
-                *d.sub(w + 1),
-                *d.sub(w),
-                *d.sub(w - 1),
-                *d.sub(1),
-                *d.add(1),
-                *d.add(w - 1),
-                *d.add(w),
-                *d.add(w + 1),
-            );
-            let mut out = [0.0f32; 8];
-            _mm256_storeu_ps(out.as_mut_ptr(), nd);
-            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(nd, dv)) as u32;
-            (m, out)
-        };
+        // SAFETY: ui is inside the image's inner rows (checked just above), and
+        // `dist` holds n values (asserted before the loop).
+        let (mut m, nd) = unsafe { improved8(graph, &map.dist, ui, du) };
         while m != 0 {
             let k = m.trailing_zeros() as usize;
             m &= m - 1;

@@ -738,44 +738,39 @@ fn update_impl(
     }
     let kept = map.settled;
     let new = &graph.bridges[first_bridge.min(graph.bridges.len())..];
-    let nearer = match queue {
-        // The radix heap, the seeds queued as they come.
-        None => settle_update(graph, heap, map, stamp, lost, new, wide, false),
-        Some(q) => {
-            // The new bridges' relaxations first, unqueued; then the bucket queue
-            // if the seeds' span fits its ring (the lost pixels with a distance
-            // again and the bridges' ends that got a new one), else the heap.
-            let mut nearer = false;
-            for pair in new.chunks_exact(2) {
-                let (a, b) = (pair[1].to as usize, pair[0].to as usize);
-                let w = pair[0].weight;
-                for (u, v) in [(a, b), (b, a)] {
-                    let du = map.dist[u];
-                    if du.is_finite() {
-                        relax_unqueued(map, stamp, &mut nearer, u as u32, v, du + w);
-                    }
-                }
+    // The new bridges' relaxations first, unqueued; then the lost pixels with a
+    // distance again and the bridges' ends that got a new one are queued: on the
+    // bucket queue if asked for and their span fits its ring, else the heap.
+    let mut nearer = false;
+    for pair in new.chunks_exact(2) {
+        let (a, b) = (pair[1].to as usize, pair[0].to as usize);
+        let w = pair[0].weight;
+        for (u, v) in [(a, b), (b, a)] {
+            let du = map.dist[u];
+            if du.is_finite() {
+                relax_unqueued(map, stamp, &mut nearer, u as u32, v, du + w);
             }
-            let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
-            let seeds = map.stack[..lost]
-                .iter()
-                .copied()
-                .chain(new.iter().map(|b| b.to));
-            for v in seeds {
-                let d = map.dist[v as usize];
-                if map.mark[v as usize] == stamp && d.is_finite() {
-                    lo = lo.min(d);
-                    hi = hi.max(d);
-                }
-            }
-            let (light, heavy) = graph.weight_range;
-            nearer
-                | if graph.edges > 0 && lo.is_finite() && q.reset_span(light, heavy, lo, hi) {
-                    settle_update(graph, q, map, stamp, lost, new, wide, true)
-                } else {
-                    settle_update(graph, heap, map, stamp, lost, new, wide, true)
-                }
         }
+    }
+    let buckets = queue.and_then(|q| {
+        let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+        let seeds = map.stack[..lost]
+            .iter()
+            .copied()
+            .chain(new.iter().map(|b| b.to));
+        for v in seeds {
+            let d = map.dist[v as usize];
+            if map.mark[v as usize] == stamp && d.is_finite() {
+                lo = lo.min(d);
+                hi = hi.max(d);
+            }
+        }
+        let (light, heavy) = graph.weight_range;
+        (graph.edges > 0 && lo.is_finite() && q.reset_span(light, heavy, lo, hi)).then_some(q)
+    });
+    nearer |= match buckets {
+        Some(q) => settle_update(graph, q, map, stamp, lost, new, wide),
+        None => settle_update(graph, heap, map, stamp, lost, new, wide),
     };
     if nearer {
         // Kept pixels brought nearer are in the order twice: drop the first.
@@ -795,12 +790,9 @@ fn update_impl(
 }
 
 /// The settling of [`geodesic_update`] on `queue`: the lost pixels with a
-/// distance again and the new bridges' relaxations queued, then Dijkstra's loop
-/// until the queue is empty (vectorised where `wide` and the processor has AVX2).
-/// Returns whether a kept pixel was brought nearer.
-/// With `relaxed`, the bridges' relaxations are done (unqueued): their ends that
-/// got a new distance are queued instead.
-#[allow(clippy::too_many_arguments)]
+/// distance again and the new bridges' ends that got one (relaxed before) queued,
+/// then Dijkstra's loop until the queue is empty (vectorised where `wide` and the
+/// processor has AVX2). Returns whether a kept pixel was brought nearer.
 #[inline(always)]
 fn settle_update<Q: PixelQueue>(
     graph: &Graph,
@@ -810,7 +802,6 @@ fn settle_update<Q: PixelQueue>(
     lost: usize,
     new: &[crate::graph::Bridge],
     wide: bool,
-    relaxed: bool,
 ) -> bool {
     for n in 0..lost {
         let v = map.stack[n];
@@ -820,23 +811,10 @@ fn settle_update<Q: PixelQueue>(
         }
     }
     let mut nearer = false;
-    if relaxed {
-        for b in new {
-            let (v, d) = (b.to, map.dist[b.to as usize]);
-            if map.mark[v as usize] == stamp && d.is_finite() {
-                queue.push_or_decrease(v, d);
-            }
-        }
-    }
-    // (Else the bridges' relaxations, queued as they come.)
-    for pair in new.chunks_exact(2).filter(|_| !relaxed) {
-        let (a, b) = (pair[1].to as usize, pair[0].to as usize);
-        let w = pair[0].weight;
-        for (u, v) in [(a, b), (b, a)] {
-            let du = map.dist[u];
-            if du.is_finite() {
-                relax_update(map, queue, stamp, &mut nearer, u as u32, v, du + w);
-            }
+    for b in new {
+        let (v, d) = (b.to, map.dist[b.to as usize]);
+        if map.mark[v as usize] == stamp && d.is_finite() {
+            queue.push_or_decrease(v, d);
         }
     }
     #[cfg(target_arch = "x86_64")]
@@ -858,9 +836,16 @@ fn settle_update<Q: PixelQueue>(
     nearer
 }
 
-/// [`relax_update`] without queueing `v`.
+/// [`relax_update`] without queueing `v`; true when `v` got nearer.
 #[inline(always)]
-fn relax_unqueued(map: &mut GeodesicMap, stamp: u32, nearer: &mut bool, u: u32, v: usize, nd: f32) {
+fn relax_unqueued(
+    map: &mut GeodesicMap,
+    stamp: u32,
+    nearer: &mut bool,
+    u: u32,
+    v: usize,
+    nd: f32,
+) -> bool {
     if nd < map.dist[v] {
         if map.mark[v] != stamp {
             *nearer |= map.dist[v].is_finite();
@@ -868,7 +853,9 @@ fn relax_unqueued(map: &mut GeodesicMap, stamp: u32, nearer: &mut bool, u: u32, 
         }
         map.dist[v] = nd;
         map.parent[v] = u;
+        return true;
     }
+    false
 }
 
 /// One relaxation of [`geodesic_update`]: `v` at `nd` through `u` if nearer,
@@ -884,13 +871,7 @@ fn relax_update<Q: PixelQueue>(
     v: usize,
     nd: f32,
 ) {
-    if nd < map.dist[v] {
-        if map.mark[v] != stamp {
-            *nearer |= map.dist[v].is_finite();
-            map.mark[v] = stamp;
-        }
-        map.dist[v] = nd;
-        map.parent[v] = u;
+    if relax_unqueued(map, stamp, nearer, u, v, nd) {
         queue.push_or_decrease(v as u32, nd);
     }
 }

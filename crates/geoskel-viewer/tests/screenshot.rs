@@ -5,7 +5,7 @@
 //! `GEOSKEL_SKIP_GUI_TESTS=1` to skip on a machine without it.
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -18,36 +18,86 @@ struct Xvfb {
 }
 
 impl Drop for Xvfb {
+    /// SIGTERM first, so that Xvfb removes its socket and lock file (a SIGKILLed
+    /// server leaves both behind in /tmp); SIGKILL if it has not gone in 5 s.
     fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(5) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
 }
 
-/// An X server of its own for each test (display numbers from the process id).
-fn xvfb(k: u32) -> Option<Xvfb> {
+/// An X server of its own for each test. Xvfb chooses a free display itself and
+/// writes its number to standard output (`-displayfd 1`) only once it accepts
+/// connections, so there is no race with a stale socket in /tmp/.X11-unix and no
+/// clash between tests running at once.
+fn xvfb() -> Option<Xvfb> {
     if std::env::var_os("GEOSKEL_SKIP_GUI_TESTS").is_some() {
         eprintln!("GEOSKEL_SKIP_GUI_TESTS set: not starting Xvfb");
         return None;
     }
-    let n = 100 + (std::process::id() % 400) * 4 + k;
-    let display = format!(":{n}");
-    let child = Command::new("Xvfb")
-        .args([&display, "-screen", "0", "1400x900x24", "-nolisten", "tcp"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
+    let mut child = Command::new("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "1400x900x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
         .spawn()
         .expect("Xvfb: not found; install xvfb (or set GEOSKEL_SKIP_GUI_TESTS=1)");
-    let sock = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
-    let t0 = Instant::now();
-    while !sock.exists() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "Xvfb {display} did not start"
-        );
-        std::thread::sleep(Duration::from_millis(50));
+    // Read the display number on a thread, so that a server that never reports
+    // one fails the test after 20 s instead of hanging it.
+    let mut stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = Vec::new();
+        let mut b = [0u8; 1];
+        while let Ok(1) = stdout.read(&mut b) {
+            if b[0] == b'\n' {
+                break;
+            }
+            line.push(b[0]);
+        }
+        let _ = tx.send(String::from_utf8_lossy(&line).trim().to_string());
+        // Keep the pipe open (and drained) while the server runs.
+        let mut rest = Vec::new();
+        let _ = stdout.read_to_end(&mut rest);
+    });
+    let number = rx.recv_timeout(Duration::from_secs(20)).unwrap_or_default();
+    if number.is_empty() || !number.bytes().all(|b| b.is_ascii_digit()) {
+        let _ = child.kill();
+        let _ = child.wait();
+        let mut err = String::new();
+        if let Some(mut e) = child.stderr.take() {
+            let _ = e.read_to_string(&mut err);
+        }
+        panic!("Xvfb did not report a display within 20 s (got {number:?})\n{err}");
     }
-    Some(Xvfb { child, display })
+    // Its log is not needed once it runs; drain it so that it never blocks.
+    if let Some(mut e) = child.stderr.take() {
+        std::thread::spawn(move || {
+            let mut sink = Vec::new();
+            let _ = e.read_to_end(&mut sink);
+        });
+    }
+    Some(Xvfb {
+        child,
+        display: format!(":{number}"),
+    })
 }
 
 /// Runs the viewer to its end (it closes itself); its standard output.
@@ -138,7 +188,7 @@ fn colourful(c: [u8; 3]) -> bool {
 
 #[test]
 fn the_viewer_draws_the_depth_view_and_the_skeleton() {
-    let Some(x) = xvfb(0) else { return };
+    let Some(x) = xvfb() else { return };
     let shot = tmp("kinect.png");
     let fx = fixture("kinect_short_kick");
     let out = viewer(
@@ -193,7 +243,7 @@ fn the_viewer_draws_the_depth_view_and_the_skeleton() {
 
 #[test]
 fn overlays_a_recorded_pose_stream_and_an_unreadable_file() {
-    let Some(x) = xvfb(1) else { return };
+    let Some(x) = xvfb() else { return };
     // The overlays on (geodesic map, segment maps, flow): still drawn, still a
     // skeleton.
     let shot = tmp("tof.png");

@@ -194,7 +194,8 @@ fn ik(c: &mut Criterion) {
 
 /// The Horn–Schunck stage on two consecutive frames of a hand passing in front of
 /// the body: over the person's box (what the tracker's region can grow to) and the
-/// full image, the default three levels of 40 iterations.
+/// full image, the default three levels of 40 iterations (iterated down to
+/// `finest_width`).
 fn flow(c: &mut Criterion) {
     use geoskel_core::flow::{FlowConfig, FlowPyramid};
     use geoskel_core::occlusion::gray_into;
@@ -254,6 +255,27 @@ fn flow(c: &mut Criterion) {
                     b.iter(|| {
                         pyr.mark_stale();
                         pyr.compute(&cfg, black_box(&grays[0]), black_box(&grays[1]), r)
+                    })
+                },
+            );
+        }
+        // Where the default iterates on a coarser level only (images wider than
+        // `finest_width`): the same box with the iterations down to full resolution.
+        if w > cfg.finest_width {
+            let full_res = FlowConfig {
+                finest_width: 0,
+                ..cfg.clone()
+            };
+            g.throughput(Throughput::Elements(roi.area() as u64));
+            g.bench_function(
+                BenchmarkId::new(
+                    "person_box_full_resolution",
+                    format!("{}_{}x{}", profile.name(), w, h),
+                ),
+                |b| {
+                    b.iter(|| {
+                        pyr.mark_stale();
+                        pyr.compute(&full_res, black_box(&grays[0]), black_box(&grays[1]), roi)
                     })
                 },
             );

@@ -24,6 +24,14 @@ pub struct FlowConfig {
     /// Pyramid levels, coarse to fine, each half the size of the one below (1 = the
     /// full resolution only). Default 3: motions of up to about 10 pixels per frame.
     pub levels: usize,
+    /// Width in pixels of the finest level on which the iterations run: levels
+    /// wider than this get the flow of the next coarser one, upsampled (as the
+    /// "finest scale" of OpenCV's DIS flow). 0 = iterate on every level down to the
+    /// full resolution. Default 320: a 640×480 camera's flow is computed at
+    /// 320×240, a 204×204 one's at full resolution. The flow only starts the affine
+    /// registration of each limb half, which runs on the full-resolution images
+    /// (measured: see the README's speed section).
+    pub finest_width: usize,
     /// Start from the previous frame's flow when it was computed on the frame pair
     /// just before. Default true.
     pub warm_start: bool,
@@ -39,6 +47,7 @@ impl Default for FlowConfig {
             alpha: 0.05,
             iterations: 40,
             levels: 3,
+            finest_width: 320,
             warm_start: true,
             smooth: false,
         }
@@ -516,11 +525,23 @@ impl FlowPyramid {
                 f.v[y * f.width + r.x0..y * f.width + r.x1].fill(0.0);
             }
         }
+        // The finest level iterated on: the first no wider than `finest_width`
+        // (the coarsest built, if none is).
+        let finest = if config.finest_width == 0 {
+            0
+        } else {
+            (0..n_levels)
+                .find(|&l| self.levels[l].flow.width <= config.finest_width)
+                .unwrap_or(n_levels - 1)
+        };
         for l in (0..n_levels).rev() {
             let r = rois[l];
             if l + 1 < n_levels {
                 let (lo, hi) = self.levels.split_at_mut(l + 1);
                 upsample(&hi[0].flow, rois[l + 1], r, &mut lo[l].flow);
+            }
+            if l < finest {
+                continue;
             }
             let lv = &mut self.levels[l];
             warp(&lv.i1, &lv.flow, r, &mut lv.warped);
@@ -1814,6 +1835,38 @@ mod tests {
                 "({dx}, {dy}): EPE {epe}"
             );
         }
+        // Iterating only down to half the width: about twice the end-point error
+        // (0.17-0.35 px here), and the full-resolution field is the half-width one
+        // upsampled, nothing more.
+        for &(dx, dy) in &[(0.6f32, -0.4f32), (3.5, 1.5), (-7.0, 4.0)] {
+            let i0 = texture(w, h, 0.0, 0.0);
+            let i1 = texture(w, h, dx, dy);
+            p.mark_stale();
+            p.compute(
+                &FlowConfig {
+                    levels: 4,
+                    finest_width: w / 2,
+                    ..FlowConfig::default()
+                },
+                &i0,
+                &i1,
+                full,
+            );
+            let epe = mean_epe(p.field(), dx, dy, inner);
+            println!("({dx}, {dy}) px, iterated at half width: mean end-point error {epe:.3} px");
+            assert!(
+                epe < 0.2 * (1.0 + (dx * dx + dy * dy).sqrt()),
+                "({dx}, {dy}) at half width: EPE {epe}"
+            );
+            let half = &p.levels[1].flow;
+            for y in 0..h {
+                for x in 0..w {
+                    let j = (y / 2) * half.width + x / 2;
+                    assert_eq!(p.field().u[y * w + x], 2.0 * half.u[j]);
+                    assert_eq!(p.field().v[y * w + x], 2.0 * half.v[j]);
+                }
+            }
+        }
         // One level cannot follow 7 pixels: the pyramid is what makes it work.
         let i0 = texture(w, h, 0.0, 0.0);
         let i1 = texture(w, h, -7.0, 4.0);
@@ -1951,6 +2004,21 @@ mod tests {
             let within = affine_register_part(&i0, &i1, w, roi, &part, (2.0, -1.0), 30);
             assert_eq!(within == full, same, "{b:?}");
         }
+        // Half the pixels (a checkerboard, as the tracker registers a large limb
+        // half): another fit, as close to the motion.
+        part.gather(w, roi, roi, |i| inside(i) && (i % w + i / w) % 2 == 0);
+        let all = part.len();
+        let (b, _) = affine_register_part(&i0, &i1, w, roi, &part, (2.0, -1.0), 30).expect("fit");
+        part.gather(w, roi, roi, inside);
+        assert!(
+            (2 * all).abs_diff(part.len()) <= part.len() / 50,
+            "{all} of {}",
+            part.len()
+        );
+        assert_ne!(a.p, b.p);
+        let (ex, ey) = b.displacement(cx, cy);
+        println!("affine on half the pixels {:?}", b.p);
+        assert!((ex - dx).abs() < 0.1 && (ey - dy).abs() < 0.1, "{ex} {ey}");
     }
 
     /// Regression (a real recording): a region at the image's bottom-right corner,

@@ -1456,6 +1456,13 @@ impl Tracker {
             let mv = self.tip_motion[k];
             let mut best: Option<(crate::flow::Affine, f64)> = None;
             self.part_pixels.gather(w, roi, map.bbox, inside);
+            // A large part: half its pixels (a checkerboard) are plenty for six
+            // parameters, at half the cost.
+            let most = self.config.occlusion.affine_max_pixels;
+            if most > 0 && self.part_pixels.len() > most {
+                self.part_pixels
+                    .gather(w, roi, map.bbox, |i| inside(i) && (i % w + i / w) % 2 == 0);
+            }
             for init in [mean, (mv[0], mv[1])] {
                 if best.is_some() && (init.0 - mean.0).abs() + (init.1 - mean.1).abs() < 1.0 {
                     continue;

@@ -1815,55 +1815,40 @@ mod tests {
             y1: h - 24,
         };
         let mut p = FlowPyramid::new(w, h, 4);
-        for &(dx, dy) in &[(0.0f32, 0.0f32), (0.6, -0.4), (3.5, 1.5), (-7.0, 4.0)] {
-            let i0 = texture(w, h, 0.0, 0.0);
-            let i1 = texture(w, h, dx, dy);
-            p.mark_stale();
-            p.compute(
-                &FlowConfig {
-                    levels: 4,
-                    ..FlowConfig::default()
-                },
-                &i0,
-                &i1,
-                full,
-            );
-            let epe = mean_epe(p.field(), dx, dy, inner);
-            println!("({dx}, {dy}) px: mean end-point error {epe:.3} px");
-            assert!(
-                epe < 0.1 * (1.0 + (dx * dx + dy * dy).sqrt()),
-                "({dx}, {dy}): EPE {epe}"
-            );
-        }
-        // Iterating only down to half the width: about twice the end-point error
-        // (0.17-0.35 px here), and the full-resolution field is the half-width one
-        // upsampled, nothing more.
-        for &(dx, dy) in &[(0.6f32, -0.4f32), (3.5, 1.5), (-7.0, 4.0)] {
-            let i0 = texture(w, h, 0.0, 0.0);
-            let i1 = texture(w, h, dx, dy);
-            p.mark_stale();
-            p.compute(
-                &FlowConfig {
-                    levels: 4,
-                    finest_width: w / 2,
-                    ..FlowConfig::default()
-                },
-                &i0,
-                &i1,
-                full,
-            );
-            let epe = mean_epe(p.field(), dx, dy, inner);
-            println!("({dx}, {dy}) px, iterated at half width: mean end-point error {epe:.3} px");
-            assert!(
-                epe < 0.2 * (1.0 + (dx * dx + dy * dy).sqrt()),
-                "({dx}, {dy}) at half width: EPE {epe}"
-            );
-            let half = &p.levels[1].flow;
-            for y in 0..h {
-                for x in 0..w {
-                    let j = (y / 2) * half.width + x / 2;
-                    assert_eq!(p.field().u[y * w + x], 2.0 * half.u[j]);
-                    assert_eq!(p.field().v[y * w + x], 2.0 * half.v[j]);
+        // Iterated down to the full resolution; then only down to half the width:
+        // about twice the end-point error (0.17-0.35 px here), and the
+        // full-resolution field is the half-width one upsampled, nothing more.
+        for (finest_width, tolerance) in [(0, 0.1f32), (w / 2, 0.2)] {
+            for &(dx, dy) in &[(0.0f32, 0.0f32), (0.6, -0.4), (3.5, 1.5), (-7.0, 4.0)] {
+                let i0 = texture(w, h, 0.0, 0.0);
+                let i1 = texture(w, h, dx, dy);
+                p.mark_stale();
+                p.compute(
+                    &FlowConfig {
+                        levels: 4,
+                        finest_width,
+                        ..FlowConfig::default()
+                    },
+                    &i0,
+                    &i1,
+                    full,
+                );
+                let epe = mean_epe(p.field(), dx, dy, inner);
+                println!("({dx}, {dy}) px, finest width {finest_width}: mean end-point error {epe:.3} px");
+                assert!(
+                    epe < tolerance * (1.0 + (dx * dx + dy * dy).sqrt()),
+                    "({dx}, {dy}), finest width {finest_width}: EPE {epe}"
+                );
+                if finest_width == 0 {
+                    continue;
+                }
+                let half = &p.levels[1].flow;
+                for y in 0..h {
+                    for x in 0..w {
+                        let j = (y / 2) * half.width + x / 2;
+                        assert_eq!(p.field().u[y * w + x], 2.0 * half.u[j]);
+                        assert_eq!(p.field().v[y * w + x], 2.0 * half.v[j]);
+                    }
                 }
             }
         }

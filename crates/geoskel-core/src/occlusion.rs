@@ -47,10 +47,11 @@ pub struct OcclusionConfig {
     /// hands found in 71–85% of the occluded frames with it, 0–59% without).
     pub affine_refine: bool,
     /// A limb half with more pixels than this is registered on every other one (a
-    /// checkerboard, half of them); 0 = always all. Default 1000 (measured: the
-    /// registration's time per flow frame, Kinect 2 m, 1.25 → 0.60 ms; the
-    /// synthetic self-occlusion table unchanged, the 32 real recordings 118.8 →
-    /// 119.1 mm; a 204×204 camera's limb halves stay below it).
+    /// checkerboard, half of them); 0 = always all. Default 1200 (measured: the
+    /// registration's time per flow frame, Kinect 640×480 at 2 m, where 390 of 480
+    /// halves are larger, 1.25 → 0.62 ms; the synthetic self-occlusion table and the
+    /// 32 real recordings (320×240) unchanged; at 1000 the real ones went 118.8 →
+    /// 119.1 mm; a 204×204 camera's halves, about 230 pixels, stay below it).
     pub affine_max_pixels: usize,
     /// Extend a lost limb's carried map along its forearm (shank) axis, within this
     /// distance of the axis (about a hand's radius: the body behind a hand lies
@@ -105,7 +106,7 @@ impl Default for OcclusionConfig {
             extend_radius_m: 0.04,
             recovered_secondary: false,
             affine_refine: true,
-            affine_max_pixels: 1000,
+            affine_max_pixels: 1200,
             depth_weight: 0.0,
             max_bridge_m: 0.25,
             carry_tip_band_m: 0.02,

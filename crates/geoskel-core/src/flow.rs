@@ -907,6 +907,31 @@ impl PartPixels {
     }
 }
 
+impl PartPixels {
+    /// Keeps only the gathered pixels `(x, y)` for which `keep` holds, in their
+    /// order: the same as gathering with that condition added.
+    pub fn retain(&mut self, keep: impl Fn(usize, usize) -> bool) {
+        let mut n = 0;
+        self.sum = [0.0; 2];
+        self.end = 0;
+        for k in 0..self.index.len() {
+            let (x, y) = (self.xs[k], self.ys[k]);
+            if keep(x as usize, y as usize) {
+                self.index[n] = self.index[k];
+                self.xs[n] = x;
+                self.ys[n] = y;
+                self.sum[0] += x as f64;
+                self.sum[1] += y as f64;
+                self.end = self.index[n] as usize + 1;
+                n += 1;
+            }
+        }
+        self.index.truncate(n);
+        self.xs.truncate(n);
+        self.ys.truncate(n);
+    }
+}
+
 /// [`affine_register_cost`] over the pixels of `part` (gathered from `roi`).
 pub fn affine_register_part(
     i0: &[f32],
@@ -1993,6 +2018,18 @@ mod tests {
         // half): another fit, as close to the motion.
         part.gather(w, roi, roi, |i| inside(i) && (i % w + i / w) % 2 == 0);
         let all = part.len();
+        // Thinning a whole gather in place gives the same pixels (and fit).
+        let mut thinned = PartPixels::with_capacity(w * h);
+        thinned.gather(w, roi, roi, inside);
+        thinned.retain(|x, y| (x + y) % 2 == 0);
+        assert_eq!(
+            affine_register_part(&i0, &i1, w, roi, &thinned, (2.0, -1.0), 30),
+            affine_register_part(&i0, &i1, w, roi, &part, (2.0, -1.0), 30)
+        );
+        assert_eq!(
+            (thinned.index.clone(), thinned.sum, thinned.end),
+            (part.index.clone(), part.sum, part.end)
+        );
         let (b, _) = affine_register_part(&i0, &i1, w, roi, &part, (2.0, -1.0), 30).expect("fit");
         part.gather(w, roi, roi, inside);
         assert!(

@@ -1460,8 +1460,7 @@ impl Tracker {
             // parameters, at half the cost.
             let most = self.config.occlusion.affine_max_pixels;
             if most > 0 && self.part_pixels.len() > most {
-                self.part_pixels
-                    .gather(w, roi, map.bbox, |i| inside(i) && (i % w + i / w) % 2 == 0);
+                self.part_pixels.retain(|x, y| (x + y) % 2 == 0);
             }
             for init in [mean, (mv[0], mv[1])] {
                 if best.is_some() && (init.0 - mean.0).abs() + (init.1 - mean.1).abs() < 1.0 {

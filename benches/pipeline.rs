@@ -145,6 +145,10 @@ fn graph_and_geodesic(c: &mut Criterion) {
         g.throughput(Throughput::Elements(fg.count as u64));
         let mut graph = Graph::new(fg.width, fg.height);
         let inv_f = 1.0 / t.camera().fx.min(t.camera().fy) as f32;
+        // Built once here as well: the Dijkstra benchmarks below must not depend on
+        // the graph benchmark having run (a filter can skip it, and they would time
+        // an empty graph).
+        build_graph(&t.config().graph, fg, inv_f, &mut graph);
         g.bench_function(BenchmarkId::new("graph", *name), |b| {
             b.iter(|| build_graph(&t.config().graph, black_box(fg), inv_f, &mut graph))
         });

@@ -528,6 +528,9 @@ median_avx512!(
     [0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24]
 );
 
+/// [`median_filter`] compiled for AVX2: a wire of 16 lanes is one `__m256i`
+/// register (the portable code's 32-lane wires take two each, and the 5×5
+/// network's 25 wires then spill far more).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn median_filter_avx2(
@@ -539,8 +542,95 @@ unsafe fn median_filter_avx2(
     roi: Roi,
     out: &mut [u16],
 ) {
-    median_filter_impl(net, radius, src, width, height, roi, out);
+    if roi.is_empty() {
+        return;
+    }
+    // SAFETY (both): AVX2 is enabled in this function.
+    match radius {
+        1 => unsafe { median3_avx2(src, width, height, roi, out) },
+        2 => unsafe { median5_avx2(src, width, height, roi, out) },
+        _ => median_filter_impl(net, radius, src, width, height, roi, out),
+    }
 }
+
+/// Compare–exchanges of 16 unsigned 16-bit lanes in `__m256i` wires.
+#[cfg(target_arch = "x86_64")]
+macro_rules! apply_network_256 {
+    ($v:ident, [$(($a:literal, $b:literal)),* $(,)?]) => {
+        $({
+            let (x, y) = ($v[$a], $v[$b]);
+            $v[$a] = _mm256_min_epu16(x, y);
+            $v[$b] = _mm256_max_epu16(x, y);
+        })*
+    };
+}
+
+/// Lanes of a `__m256i` wire.
+#[cfg(target_arch = "x86_64")]
+const LANES_256: usize = 16;
+
+/// The `SIDE × SIDE` median in explicit AVX2 registers: 16 outputs per block,
+/// every wire a register; blocks whose windows leave the image, and a last block
+/// narrower than 16 (AVX2 has no 16-bit masked store), go the portable way.
+#[cfg(target_arch = "x86_64")]
+macro_rules! median_avx2 {
+    ($name:ident, $side:literal, $n:literal, $pairs:ident, $portable:ty, [$($k:literal)*]) => {
+        #[target_feature(enable = "avx2")]
+        unsafe fn $name(src: &[u16], width: usize, height: usize, roi: Roi, out: &mut [u16]) {
+            use std::arch::x86_64::*;
+            const R: usize = $side / 2;
+            for y in roi.y0..roi.y1 {
+                let mut rows = [0usize; $side];
+                for (dy, r) in rows.iter_mut().enumerate() {
+                    let yy = (y as isize + dy as isize - R as isize).clamp(0, height as isize - 1);
+                    *r = yy as usize * width;
+                }
+                let mut x = roi.x0;
+                while x < roi.x1 {
+                    let n = LANES_256.min(roi.x1 - x);
+                    let fits = n == LANES_256 && x >= R && x + LANES_256 + R <= width;
+                    if !fits {
+                        let block = Roi {
+                            x0: x,
+                            y0: y,
+                            x1: x + n,
+                            y1: y + 1,
+                        };
+                        median_strips::<$side, $n, $portable>(src, width, height, block, out);
+                        x += n;
+                        continue;
+                    }
+                    // SAFETY: rows are inside the image and x − R .. x + 16 + R
+                    // inside the row (checked above).
+                    let load = |k: usize| unsafe {
+                        let at = rows[k / $side] + x + k % $side - R;
+                        _mm256_loadu_si256(src.as_ptr().add(at) as *const __m256i)
+                    };
+                    // (Each wire by its own constant, so that all stay registers.)
+                    let mut v: [__m256i; $n] = wires!(load; $($k)*);
+                    $pairs!(apply_network_256!(v,));
+                    let o = y * width + x;
+                    assert!(o + LANES_256 <= out.len());
+                    // SAFETY: o .. o + 16 lies inside `out` and inside `roi`'s row.
+                    unsafe { _mm256_storeu_si256(out.as_mut_ptr().add(o) as *mut __m256i, v[$n / 2]) };
+                    x += LANES_256;
+                }
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+median_avx2!(median3_avx2, 3, 9, median9_pairs, Median9, [0 1 2 3 4 5 6 7 8]);
+#[cfg(target_arch = "x86_64")]
+median_avx2!(
+    median5_avx2,
+    5,
+    25,
+    median25_pairs,
+    Median25,
+    [0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24]
+);
 
 #[inline(always)]
 fn median_filter_impl(

@@ -380,6 +380,47 @@ pub fn find_extremities(
     }
 }
 
+/// [`find_extremities`] with `split` set, from the regions of the call that just
+/// found `plain` (the same τ, without `split`) instead of flooding them again: the
+/// same candidates in the same order, each region's further peaks split off its
+/// pixels as kept by that call. Returns false, leaving `out` empty, where those
+/// regions are not at hand (`plain` not from the last call on this graph and map,
+/// or it overflowed [`MAX_EXTREMITIES`] and dropped a region): run the full pass.
+#[allow(clippy::too_many_arguments)]
+pub fn split_found(
+    config: &LandmarkConfig,
+    fg: &Foreground,
+    graph: &Graph,
+    map: &GeodesicMap,
+    inv_f: (f32, f32),
+    plain: &Extremities,
+    scratch: &mut ComponentScratch,
+    out: &mut Extremities,
+) -> bool {
+    out.len = 0;
+    out.tau = plain.tau;
+    if plain.len >= MAX_EXTREMITIES
+        || plain.items[..plain.len]
+            .iter()
+            .any(|e| scratch.region(e, graph, map).is_none())
+    {
+        return false;
+    }
+    for e in &plain.items[..plain.len] {
+        push(out, *e);
+        if config.split_prominence_m > 0.0 {
+            let r = e.region;
+            let ComponentScratch {
+                regions, members, ..
+            } = &mut *scratch;
+            members.clear();
+            members.extend_from_slice(&regions[r.start as usize..(r.start + r.len) as usize]);
+            split_peaks(config, fg, graph, map, plain.tau, inv_f, scratch, out);
+        }
+    }
+    true
+}
+
 /// Adds `e`, or replaces the smallest candidate with it when full and `e` is larger.
 fn push(out: &mut Extremities, e: Extremity) {
     if out.len < MAX_EXTREMITIES {
@@ -964,6 +1005,109 @@ mod tests {
         // A prominence above the prongs' keeps the region whole.
         let (high, _, _) = extremities(true, 0.5);
         assert_eq!(high.len, 1);
+    }
+
+    /// The split from the regions just found is the full split pass, candidate for
+    /// candidate (their region references aside), over every τ and prominence
+    /// tried; and it declines once those regions are gone.
+    #[test]
+    fn split_from_the_found_regions_is_the_full_split_pass() {
+        let (fg, g, map) = fork();
+        let n = fg.width * fg.height;
+        let inv = (1.0 / 300.0, 1.0 / 300.0);
+        let mut scratch = ComponentScratch::new(n);
+        let (mut plain, mut full, mut reused) = (
+            Extremities::default(),
+            Extremities::default(),
+            Extremities::default(),
+        );
+        let strip = |e: &Extremities| {
+            e.as_slice()
+                .iter()
+                .map(|x| Extremity {
+                    region: RegionRef::default(),
+                    ..*x
+                })
+                .collect::<Vec<_>>()
+        };
+        let mut split_seen = 0;
+        for prominence in [0.0f32, 0.02, 0.1, 0.3] {
+            for step in 0..40 {
+                let tau = map.max_dist() * step as f32 / 40.0;
+                let config = LandmarkConfig {
+                    split_prominence_m: prominence,
+                    min_area_m2: 0.0005,
+                    ..LandmarkConfig::default()
+                };
+                find_extremities(
+                    &config,
+                    &fg,
+                    &g,
+                    &map,
+                    tau,
+                    inv,
+                    true,
+                    &mut scratch,
+                    &mut full,
+                );
+                find_extremities(
+                    &config,
+                    &fg,
+                    &g,
+                    &map,
+                    tau,
+                    inv,
+                    false,
+                    &mut scratch,
+                    &mut plain,
+                );
+                assert!(split_found(
+                    &config,
+                    &fg,
+                    &g,
+                    &map,
+                    inv,
+                    &plain,
+                    &mut scratch,
+                    &mut reused
+                ));
+                assert_eq!(reused.tau, full.tau);
+                assert_eq!(
+                    strip(&reused),
+                    strip(&full),
+                    "τ {tau}, prominence {prominence}"
+                );
+                split_seen += usize::from(full.len > plain.len);
+                // Another call's regions replace these: the split declines.
+                let before = plain;
+                find_extremities(
+                    &config,
+                    &fg,
+                    &g,
+                    &map,
+                    tau * 1.1,
+                    inv,
+                    false,
+                    &mut scratch,
+                    &mut plain,
+                );
+                if before.len > 0 {
+                    assert!(!split_found(
+                        &config,
+                        &fg,
+                        &g,
+                        &map,
+                        inv,
+                        &before,
+                        &mut scratch,
+                        &mut reused
+                    ));
+                    assert_eq!(reused.len, 0);
+                }
+            }
+        }
+        // (Splitting happened: the comparison covered split regions.)
+        assert!(split_seen >= 10, "{split_seen}");
     }
 
     #[test]

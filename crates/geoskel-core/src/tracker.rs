@@ -13,8 +13,8 @@ use crate::geodesic::{geodesic_fast, geodesic_update_fast, BucketQueue, Geodesic
 use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
 use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
-    assign_labels, find_extremities, section_centroid, walk_to, within_reach, ComponentScratch,
-    Extremities, LabelTracks, LandmarkConfig,
+    assign_labels, find_extremities, section_centroid, split_found, walk_to, within_reach,
+    ComponentScratch, Extremities, LabelTracks, LandmarkConfig,
 };
 use crate::occlusion::{gray_into, FlowSource, OcclusionConfig, SegmentMaps};
 use crate::pose::{joint, Landmark, Pose, TrackState, MAX_DOFS, PRIMARY};
@@ -1314,9 +1314,22 @@ impl Tracker {
         if self.ext.len < 5 {
             let first = self.ext;
             let mut best = self.ext;
-            // Regions holding two limbs split at their saddles ...
+            // Regions holding two limbs split at their saddles (those just found,
+            // not flooded again) ...
             if self.config.landmarks.split_prominence_m > 0.0 {
-                self.extremities_split(tau, true);
+                let inv = (self.proj.inv_fx, self.proj.inv_fy);
+                if !split_found(
+                    &self.config.landmarks,
+                    &self.fg,
+                    &self.graph,
+                    &self.map,
+                    inv,
+                    &first,
+                    &mut self.comps,
+                    &mut self.ext,
+                ) {
+                    self.extremities_split(tau, true);
+                }
                 if self.ext.len > best.len {
                     best = self.ext;
                 }

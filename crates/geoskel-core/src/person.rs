@@ -90,38 +90,14 @@ fn find(parent: &mut [u32], mut l: u32) -> u32 {
     l
 }
 
-/// Joins label `l` (0: none yet) with foreground pixel `q`'s set when its depth is
-/// within `join` of `z`; `last` is the provisional label joined last for this pixel
-/// (0 before the first).
+/// Joins the sets of labels `a` and `b`: the larger root under the smaller, so
+/// that every set's root stays its smallest label.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn join_label(
-    label: &[u32],
-    parent: &mut [u32],
-    depth: &[f32],
-    q: usize,
-    z: f32,
-    join: f32,
-    l: &mut u32,
-    last: &mut u32,
-) {
-    let zq = depth[q];
-    if zq > 0.0 && (zq - z).abs() < join {
-        let lq = label[q];
-        if lq == *last {
-            // The same provisional label as the neighbour joined just before: its
-            // set is joined already.
-            return;
-        }
-        *last = lq;
-        let r = find(parent, lq);
-        if *l == 0 {
-            *l = r;
-        } else if r != *l {
-            let (a, b) = if r < *l { (r, *l) } else { (*l, r) };
-            parent[b as usize] = a;
-            *l = a;
-        }
+fn union(parent: &mut [u32], a: u32, b: u32) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra != rb {
+        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+        parent[hi as usize] = lo;
     }
 }
 
@@ -168,6 +144,11 @@ impl PersonSelect {
         let roi = fg.roi;
         let join = config.join_m;
         // Pass 1: provisional labels, joined where 8-neighbours are near in depth.
+        // A label per run of pixels joined to their left neighbours (no union-find
+        // for those); each pixel's three neighbours above are joined to the run,
+        // the run's last joined label above skipped without a search (a run above
+        // holds one label). A set's root is its smallest label, that of its first
+        // run in raster order (the order of the parts below).
         // (Labels are read only where the depth says foreground: the rest of the
         // region is never written.)
         let mut labels = 0u32;
@@ -178,46 +159,62 @@ impl PersonSelect {
                 let row = y * w;
                 let up = y > roi.y0;
                 let span = &depth[row + roi.x0..row + roi.x1];
+                // The current run's label (0: the last pixel was no foreground) and
+                // the last label above joined to it.
+                let mut run = 0u32;
+                let mut last = 0u32;
+                // The current run's pixels so far (added to its size when it ends).
+                let mut run_len = 0u32;
                 let mut x = roi.x0;
                 while x < roi.x1 {
                     // Eight pixels off the foreground at a time are passed over with
                     // one test (most of the box around a person is not the person).
-                    if let Some(block) = span.get(x - roi.x0..x - roi.x0 + 8) {
-                        if !block.iter().fold(false, |a, &z| a | (z > 0.0)) {
-                            x += 8;
-                            continue;
+                    if run == 0 {
+                        if let Some(block) = span.get(x - roi.x0..x - roi.x0 + 8) {
+                            if !block.iter().fold(false, |a, &z| a | (z > 0.0)) {
+                                x += 8;
+                                continue;
+                            }
                         }
                     }
                     let i = row + x;
                     let z = depth[i];
-                    x += 1;
                     if !(z > 0.0) {
+                        size[run as usize] += run_len;
+                        run = 0;
+                        run_len = 0;
+                        x += 1;
                         continue;
                     }
-                    let x = x - 1;
-                    let mut l = 0u32;
-                    let mut last = 0u32;
-                    if x > roi.x0 {
-                        join_label(label, parent, depth, i - 1, z, join, &mut l, &mut last);
-                    }
-                    if up {
-                        if x > roi.x0 {
-                            join_label(label, parent, depth, i - w - 1, z, join, &mut l, &mut last);
-                        }
-                        join_label(label, parent, depth, i - w, z, join, &mut l, &mut last);
-                        if x + 1 < roi.x1 {
-                            join_label(label, parent, depth, i - w + 1, z, join, &mut l, &mut last);
-                        }
-                    }
-                    if l == 0 {
+                    // (A run's last pixel is foreground.)
+                    if run == 0 || !((depth[i - 1] - z).abs() < join) {
+                        size[run as usize] += run_len;
                         labels += 1;
-                        l = labels;
-                        parent[l as usize] = l;
-                        size[l as usize] = 0;
+                        run = labels;
+                        parent[run as usize] = run;
+                        size[run as usize] = 0;
+                        run_len = 0;
+                        last = 0;
                     }
-                    size[l as usize] += 1;
-                    label[i] = l;
+                    run_len += 1;
+                    label[i] = run;
+                    if up {
+                        let a = if x > roi.x0 { i - w - 1 } else { i - w };
+                        let b = if x + 1 < roi.x1 { i - w + 1 } else { i - w };
+                        for q in [a, i - w, b] {
+                            let zq = depth[q];
+                            if zq > 0.0 && (zq - z).abs() < join {
+                                let lq = label[q];
+                                if lq != last {
+                                    last = lq;
+                                    union(parent, run, lq);
+                                }
+                            }
+                        }
+                    }
+                    x += 1;
                 }
+                size[run as usize] += run_len;
             }
         }
         // Flatten (a root is the smallest label of its set, so in label order every
@@ -550,6 +547,14 @@ mod tests {
                     let e = *map.entry(reference[i]).or_insert(r);
                     proptest::prop_assert_eq!(e, r);
                 }
+            }
+            // Each root holds its set's size.
+            let mut count = std::collections::HashMap::new();
+            for &r in reference.iter().filter(|&&r| r != 0) {
+                *count.entry(r).or_insert(0u32) += 1;
+            }
+            for (r, l) in &map {
+                proptest::prop_assert_eq!(sel.size[*l as usize], count[r]);
             }
             let mut pairs: Vec<(u32, u32)> = map.into_iter().collect();
             pairs.sort_unstable();

@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p geoskel-tests --bin evaluate [-- MOTION...]`
 
-use geoskel_core::pose::PRIMARY;
+use geoskel_core::pose::{Landmark, PRIMARY};
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
 use geoskel_core::LANDMARK_NAMES;
 
@@ -53,6 +53,49 @@ fn main() {
                             1000.0 * (q[1] - t[1]),
                             1000.0 * (q[2] - t[2])
                         ));
+                    }
+                }
+            }
+            if std::env::var_os("GEOSKEL_EVAL_ARMS").is_some() {
+                // Per arm: the elbow landmark and the true elbow (x from the true pelvis),
+                // the true hand tip and the hand landmark (x from the pelvis, y, z), the
+                // fitted elbows (x), mm.
+                use geoskel_core::pose::joint;
+                let px = sk.joints[joint::PELVIS][0];
+                for (lm, j) in [
+                    (Landmark::LeftElbow, joint::LEFT_ELBOW),
+                    (Landmark::RightElbow, joint::RIGHT_ELBOW),
+                ] {
+                    let t = sk.joints[j][0] - px;
+                    match p.landmarks[lm as usize] {
+                        Some(q) => line.push_str(&format!(
+                            " e{:+.0}/{:+.0}",
+                            1000.0 * (q[0] - px),
+                            1000.0 * t
+                        )),
+                        None => line.push_str(&format!(" e-/{:+.0}", 1000.0 * t)),
+                    }
+                }
+                for (i, lm) in [(1usize, Landmark::LeftHand), (2, Landmark::RightHand)] {
+                    let t = sk.extremities[i];
+                    line.push_str(&format!(
+                        " T({:+.0},{:+.0},{:+.0})",
+                        1000.0 * (t[0] - px),
+                        1000.0 * t[1],
+                        1000.0 * t[2]
+                    ));
+                    if let Some(q) = p.landmarks[lm as usize] {
+                        line.push_str(&format!(
+                            "L({:+.0},{:+.0},{:+.0})",
+                            1000.0 * (q[0] - px),
+                            1000.0 * q[1],
+                            1000.0 * q[2]
+                        ));
+                    }
+                }
+                if let Some(js) = p.joints {
+                    for j in [joint::LEFT_ELBOW, joint::RIGHT_ELBOW] {
+                        line.push_str(&format!(" f{:+.0}", 1000.0 * (js[j][0] - px)));
                     }
                 }
             }

@@ -222,3 +222,37 @@ fn time_of_flight_settings_drop_the_flying_pixels() {
         );
     }
 }
+
+/// Forearms crossing in front of the face at 10 fps (time-of-flight settings),
+/// three bodies: the hand lock (`landmarks.hand_lock_m`) keeps a crossed hand on the
+/// candidate at its expected place, whose region joins the body on the other side
+/// (through the other forearm). Measured: both hands in 23 / 19 / 24 of the 33 / 33
+/// / 35 occluded frames with it, 13 / 20 / 19 without.
+#[test]
+fn the_hand_lock_keeps_crossed_hands_apart_at_10_fps() {
+    use geoskel_core::Sensor;
+    let (mut with, mut without, mut frames) = (0usize, 0usize, 0usize);
+    for body in BodyShape::ALL {
+        let scene = Scene::new(CameraProfile::TimeOfFlight, body, Motion::ArmsCross);
+        let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
+        let on = TrackerConfig::for_sensor(Sensor::TimeOfFlight);
+        assert!(on.landmarks.hand_lock_m > 0.0);
+        let mut off = on.clone();
+        off.landmarks.hand_lock_m = 0.0;
+        let a = geoskel_tests::track_frames(&scene, &rendered, on);
+        let b = geoskel_tests::track_frames(&scene, &rendered, off);
+        assert_eq!(a.eval.occlusion.frames, b.eval.occlusion.frames);
+        println!(
+            "{body:?}: both hands {} with the lock, {} without, of {}",
+            a.eval.occlusion.both_hands, b.eval.occlusion.both_hands, a.eval.occlusion.frames
+        );
+        with += a.eval.occlusion.both_hands;
+        without += b.eval.occlusion.both_hands;
+        frames += a.eval.occlusion.frames;
+    }
+    assert!(frames > 90, "only {frames} occluded frames");
+    assert!(
+        with >= without + 10,
+        "both hands {with} with the lock, {without} without, of {frames}"
+    );
+}

@@ -74,6 +74,24 @@ pub struct LandmarkConfig {
     /// the other shoulder and less than 0.1 m in front of it, 98% were more than
     /// 0.2 m from the true hand. 0 turns it off. Default 0.1.
     pub hand_front_of_other_shoulder_m: f32,
+    /// A candidate both hands could take that lies within this of one hand's
+    /// expected place, and at least `hand_lock_ratio` times as far from every other
+    /// label's, is that hand's alone; and where it joins the body on the side the
+    /// hand is expected on, it pays no side penalty (forearms crossed: a hand past
+    /// the midline joins the body on that side, through the other forearm, and the
+    /// penalty gave it to the other hand), metres. 0 turns it off. Default 0; 0.1
+    /// in the time-of-flight settings (`TrackerConfig::for_sensor`). Measured on
+    /// the synthetic occlusion sequences, both hands found in the occluded frames,
+    /// ToF (10 fps) / Kinect-class (30 fps): off 86.0 / 98.6%, 0.05 90.0 / 98.6%,
+    /// 0.06 89.1 / 99.1%, 0.08–0.12 90.0 / 99.1%. Without the same-side condition a
+    /// wrong label locked onto the other hand stayed there (ToF 1.75 m arms_cross
+    /// 24% at 0.06). Not the default: on the real Kinect recordings (30 fps) it
+    /// moved single recordings by up to 33 mm either way (a10 118.7 → 85.6 mm, a11
+    /// 108.4 → 133.1 mm, the idle left hand of a11 taken by a label) for the same
+    /// total (118.8 → 118.7 mm).
+    pub hand_lock_m: f32,
+    /// See `hand_lock_m`. Default 3 (2 and 4 measured the same at 0.08).
+    pub hand_lock_ratio: f32,
     /// Half-width of the geodesic band whose points give a secondary landmark,
     /// metres. Default 0.015.
     pub section_band_m: f32,
@@ -112,6 +130,8 @@ impl Default for LandmarkConfig {
             head_exclusion_m: 0.15,
             hand_min_from_shoulder_m: 0.2,
             hand_front_of_other_shoulder_m: 0.1,
+            hand_lock_m: 0.0,
+            hand_lock_ratio: 3.0,
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,
             torso_section_radius_m: 0.15,
@@ -826,13 +846,14 @@ pub fn assign_labels(
 ) -> [Option<usize>; 5] {
     let n = ext.len.min(10);
     let mut cost = [[f32::INFINITY; 10]; 5];
-    let head = {
-        let o = tracks.predicted(0);
-        [center[0] + o[0], center[1] + o[1], center[2] + o[2]]
-    };
-    for l in 0..5 {
+    let preds: [[f32; 3]; 5] = std::array::from_fn(|l| {
         let o = tracks.predicted(l);
-        let pred = [center[0] + o[0], center[1] + o[1], center[2] + o[2]];
+        [center[0] + o[0], center[1] + o[1], center[2] + o[2]]
+    });
+    let head = preds[0];
+    let mut gates = [0.0f32; 5];
+    for l in 0..5 {
+        let pred = preds[l];
         // The head moves with the torso: its gate stays narrower.
         let cap = if l == 0 {
             config.head_gate_max_m.min(config.gate_max_m)
@@ -841,6 +862,7 @@ pub fn assign_labels(
         };
         let g = (config.gate_m + config.gate_speed_m_per_s * dt_s * (1.0 + tracks.age[l] as f32))
             .min(cap);
+        gates[l] = g;
         for d in 0..n {
             let e = &ext.items[d];
             let c = norm(sub(e.pos, pred));
@@ -856,6 +878,36 @@ pub fn assign_labels(
                 let pen = side_penalty(config, l, e, center);
                 if pen.is_finite() {
                     cost[l][d] = c / g + pen;
+                }
+            }
+        }
+    }
+    // A candidate both hands could take, close to one hand's expected place and
+    // far from every other label's, is that hand's.
+    if config.hand_lock_m > 0.0 {
+        for d in 0..n {
+            let e = &ext.items[d];
+            let dist: [f32; 5] = std::array::from_fn(|l| norm(sub(e.pos, preds[l])));
+            let mut near = None;
+            for l in 0..5 {
+                if cost[l][d].is_finite() && near.is_none_or(|k: usize| dist[l] < dist[k]) {
+                    near = Some(l);
+                }
+            }
+            let Some(l) = near else { continue };
+            if !(l == 1 || l == 2) || !cost[3 - l][d].is_finite() || dist[l] > config.hand_lock_m {
+                continue;
+            }
+            if (0..5).all(|k| {
+                k == l || !cost[k][d].is_finite() || dist[k] >= config.hand_lock_ratio * dist[l]
+            }) {
+                for k in 0..5 {
+                    if k != l {
+                        cost[k][d] = f32::INFINITY;
+                    }
+                }
+                if (e.attach[0] - center[0]) * (preds[l][0] - center[0]) > 0.0 {
+                    cost[l][d] = dist[l] / gates[l];
                 }
             }
         }
@@ -1171,13 +1223,58 @@ mod tests {
     }
 
     #[test]
+    fn a_crossed_hand_keeps_the_candidate_at_its_expected_place() {
+        // ToF arms_cross, 1.50 m body, frame 49 at 10 fps: the left hand has crossed
+        // to the right of the midline and its region joins the body on that side
+        // (through the right forearm); a piece of the left forearm 15 cm from the
+        // left hand's expected place joins it on the left.
+        let center = [0.0, -0.2, 2.1];
+        let pos =
+            |l: [f32; 3], r: [f32; 3]| [[0.0, -0.95, 2.1], l, r, [0.1, 0.7, 2.1], [-0.1, 0.7, 2.1]];
+        let labels_of = |tracks: &LabelTracks, items: [([f32; 3], f32); 2], lock: f32| {
+            let mut ext = Extremities::default();
+            for (k, (p, ax)) in items.into_iter().enumerate() {
+                ext.items[k] = Extremity {
+                    pos: p,
+                    attach: [ax, -0.45, 2.05],
+                    area_m2: 0.01,
+                    ..Extremity::default()
+                };
+            }
+            ext.len = 2;
+            let config = LandmarkConfig {
+                hand_lock_m: lock,
+                ..LandmarkConfig::default()
+            };
+            assign_labels(&config, &ext, center, tracks, 0.1)
+        };
+        let crossed =
+            LabelTracks::start(center, pos([-0.095, -0.57, 2.046], [0.017, -0.477, 1.923]));
+        let items = [
+            ([-0.075, -0.569, 2.067], -0.151),
+            ([0.026, -0.509, 2.113], 0.122),
+        ];
+        // Without the lock the side penalty hands each candidate to the wrong hand.
+        assert_eq!(labels_of(&crossed, items, 0.0)[1..3], [Some(1), Some(0)]);
+        let lab = labels_of(&crossed, items, 0.1);
+        assert_eq!(lab[1], Some(0));
+        assert_ne!(lab[2], Some(0));
+        // A hand expected on its own side keeps the penalty for a candidate that
+        // joins the body on the other: the lock alone does not make it its own.
+        let own = LabelTracks::start(center, pos([0.1, -0.57, 2.05], [-0.2, -0.48, 1.92]));
+        let items = [([0.12, -0.57, 2.06], -0.151), ([0.25, -0.5, 2.1], 0.12)];
+        assert_eq!(labels_of(&own, items, 0.1)[1], Some(1));
+    }
+
+    #[test]
     fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
-        let fields: [(&str, Set); 2] = [
+        let fields: [(&str, Set); 3] = [
             ("landmarks.hand_front_of_other_shoulder_m", |c, v| {
                 c.landmarks.hand_front_of_other_shoulder_m = v
             }),
+            ("landmarks.hand_lock_m", |c, v| c.landmarks.hand_lock_m = v),
             ("fit.unobserved_hang_weight", |c, v| {
                 c.fit.unobserved_hang_weight = v
             }),
@@ -1197,6 +1294,16 @@ mod tests {
                 crate::Tracker::new(c, k, None).is_ok(),
                 "{name}: 0 turns it off"
             );
+        }
+        for v in [f32::NAN, 0.5, f32::INFINITY] {
+            let mut c = crate::TrackerConfig::default();
+            c.landmarks.hand_lock_ratio = v;
+            match crate::Tracker::new(c, k, None) {
+                Err(crate::Error::Config { field, .. }) => {
+                    assert_eq!(field, "landmarks.hand_lock_ratio")
+                }
+                other => panic!("hand_lock_ratio = {v}: {:?}", other.err()),
+            }
         }
     }
 }

@@ -97,11 +97,14 @@ impl TrackerConfig {
     /// hands found 81.1 → 84.6%) and lowered it in 13 of the 15 sequences without
     /// occlusion (by up to 2.9 mm, at most 0.1 mm higher in the other two); on the
     /// structured-light sequences the same filter removes real surface seen at a
-    /// grazing angle and loses hands (arms_cross 1.75 m 100 → 28%).
+    /// grazing angle and loses hands (arms_cross 1.75 m 100 → 28%). The hand lock
+    /// (`landmarks.hand_lock_m` 0.1) took both hands in the ToF occluded frames from
+    /// 86.0 to 90.0% (see that field).
     pub fn for_sensor(sensor: Sensor) -> TrackerConfig {
         let mut c = TrackerConfig::default();
         if sensor == Sensor::TimeOfFlight {
             c.preprocess.flying_pixel_jump_m = 0.06;
+            c.landmarks.hand_lock_m = 0.1;
         }
         c
     }
@@ -1879,6 +1882,14 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
         "landmarks.hand_front_of_other_shoulder_m",
         c.landmarks.hand_front_of_other_shoulder_m,
     )?;
+    non_neg("landmarks.hand_lock_m", c.landmarks.hand_lock_m)?;
+    if !(c.landmarks.hand_lock_ratio.is_finite() && c.landmarks.hand_lock_ratio >= 1.0) {
+        return Err(Error::Config {
+            field: "landmarks.hand_lock_ratio",
+            expected: "a finite value >= 1",
+            got: c.landmarks.hand_lock_ratio as f64,
+        });
+    }
     if !(1..=crate::islands::MAX_ANCHORS).contains(&c.graph.island_attachments) {
         return Err(Error::Config {
             field: "graph.island_attachments",

@@ -846,6 +846,8 @@ pub fn assign_labels(
 ) -> [Option<usize>; 5] {
     let n = ext.len.min(10);
     let mut cost = [[f32::INFINITY; 10]; 5];
+    // Distance of each candidate from each label's expected place.
+    let mut dist = [[0.0f32; 10]; 5];
     let preds: [[f32; 3]; 5] = std::array::from_fn(|l| {
         let o = tracks.predicted(l);
         [center[0] + o[0], center[1] + o[1], center[2] + o[2]]
@@ -866,6 +868,7 @@ pub fn assign_labels(
         for d in 0..n {
             let e = &ext.items[d];
             let c = norm(sub(e.pos, pred));
+            dist[l][d] = c;
             if l == 0 && center[1] - e.pos[1] < tracks.head_min_rise_m {
                 continue;
             }
@@ -887,7 +890,7 @@ pub fn assign_labels(
     if config.hand_lock_m > 0.0 {
         for d in 0..n {
             let e = &ext.items[d];
-            let dist: [f32; 5] = std::array::from_fn(|l| norm(sub(e.pos, preds[l])));
+            let dist: [f32; 5] = std::array::from_fn(|l| dist[l][d]);
             let mut near = None;
             for l in 0..5 {
                 if cost[l][d].is_finite() && near.is_none_or(|k: usize| dist[l] < dist[k]) {
@@ -1091,28 +1094,10 @@ mod tests {
                     min_area_m2: 0.0005,
                     ..LandmarkConfig::default()
                 };
-                find_extremities(
-                    &config,
-                    &fg,
-                    &g,
-                    &map,
-                    tau,
-                    inv,
-                    true,
-                    &mut scratch,
-                    &mut full,
-                );
-                find_extremities(
-                    &config,
-                    &fg,
-                    &g,
-                    &map,
-                    tau,
-                    inv,
-                    false,
-                    &mut scratch,
-                    &mut plain,
-                );
+                // The plain pass last: split_found reuses the regions it keeps.
+                for (split, out) in [(true, &mut full), (false, &mut plain)] {
+                    find_extremities(&config, &fg, &g, &map, tau, inv, split, &mut scratch, out);
+                }
                 assert!(split_found(
                     &config,
                     &fg,

@@ -24,6 +24,13 @@ fn main() {
             cfg.occlusion.enabled = false;
         }
         let r = geoskel_tests::track_frames(&scene, &frames, cfg);
+        if let Some(path) = std::env::var_os("GEOSKEL_EVAL_DUMP") {
+            let mut out = std::io::BufWriter::new(std::fs::File::create(path).expect("dump file"));
+            for (p, f) in r.poses.iter().zip(&frames) {
+                let truth = f.skeleton.as_ref().map(|sk| sk.joints);
+                dump_line(&mut out, scene.motion.name(), p, truth);
+            }
+        }
         for (p, f) in r.poses.iter().zip(&frames) {
             let sk = f.skeleton.as_ref().unwrap();
             let over = sk.hands_over_body();
@@ -393,6 +400,8 @@ fn real(dir: Option<&str>) {
         );
         std::process::exit(2);
     }
+    let mut dump = std::env::var_os("GEOSKEL_EVAL_DUMP")
+        .map(|p| std::io::BufWriter::new(std::fs::File::create(p).expect("dump file")));
     let mut all = Evaluator::default();
     // Per recording, per tracked frame with ground truth: fitted minus true joints.
     let mut diffs: Vec<Vec<[[f32; 3]; 16]>> = Vec::new();
@@ -429,6 +438,14 @@ fn real(dir: Option<&str>) {
                 dv.push(std::array::from_fn(|k| {
                     std::array::from_fn(|c| f[k][c] - g[k][c])
                 }));
+            }
+            if let Some(out) = dump.as_mut() {
+                dump_line(
+                    out,
+                    &d.file_name().unwrap().to_string_lossy(),
+                    &pose,
+                    j.copied(),
+                );
             }
             if std::env::var_os("GEOSKEL_EVAL_VERBOSE").is_some() {
                 let e = match (pose.joints, j) {
@@ -531,4 +548,31 @@ fn real(dir: Option<&str>) {
             1000.0 * o[2]
         );
     }
+}
+
+/// One line of `GEOSKEL_EVAL_DUMP` (JSON Lines, for analysis outside): the
+/// sequence, the frame, the state, the fitted and the true joints (`null` where
+/// none) and the eleven landmarks, metres, camera frame.
+fn dump_line(
+    out: &mut impl std::io::Write,
+    rec: &str,
+    pose: &geoskel_core::Pose,
+    truth: Option<[[f32; 3]; 16]>,
+) {
+    let js = |v: Option<[[f32; 3]; 16]>| v.map_or("null".to_string(), |a| format!("{a:?}"));
+    let lm: Vec<String> = pose
+        .landmarks
+        .iter()
+        .map(|l| l.map_or("null".to_string(), |a| format!("{a:?}")))
+        .collect();
+    writeln!(
+        out,
+        "{{\"rec\":\"{rec}\",\"i\":{},\"state\":\"{}\",\"fit\":{},\"gt\":{},\"lm\":[{}]}}",
+        pose.frame,
+        pose.state.as_str(),
+        js(pose.joints),
+        js(truth),
+        lm.join(",")
+    )
+    .expect("dump file");
 }

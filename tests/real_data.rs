@@ -145,3 +145,68 @@ fn an_unseen_idle_arm_hangs_at_the_side() {
         );
     }
 }
+
+/// Tracked frames and mean joint error (16 joints, metres, against the SDK's) of
+/// the recording `name`, and how often the tracker measured the person again.
+fn recording_error(name: &str, config: TrackerConfig) -> (usize, usize, f64, u64) {
+    use geoskel_core::io::GroundTruthReader;
+    let dir = data_dir().join("utd_mhad").join(name);
+    let rec = Recording::open(&dir).unwrap();
+    let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
+    let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
+    let (mut frame, mut pose) = (Frame::default(), Pose::default());
+    let (mut sum, mut n, mut tracked) = (0.0f64, 0usize, 0usize);
+    for i in 0..rec.len() {
+        rec.read_frame(i, &mut frame).unwrap();
+        tracker
+            .track(&frame.depth, None, frame.stamp_ns, &mut pose)
+            .unwrap();
+        tracked += (pose.state == TrackState::Tracking) as usize;
+        let truth = gt.for_frame(i as u64).unwrap().and_then(|e| e.joints);
+        if let (Some(j), Some(t)) = (pose.joints, truth) {
+            for k in 0..16 {
+                sum += (0..3)
+                    .map(|c| ((j[k][c] - t[k][c]) as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+            }
+            n += 16;
+        }
+    }
+    (rec.len(), tracked, sum / n.max(1) as f64, tracker.regrown())
+}
+
+/// UTD-MHAD's "sit to stand": the person is seated in the first frames, and the
+/// upright start measures the seated height (about 1.1 m head to ankles instead of
+/// 1.5). Standing, the small model cannot reach; the fit fails and the person is
+/// lost. Seen upright again and taller than measured by more than
+/// `calibration.regrow_ratio`, the person is measured again instead of resumed.
+#[test]
+fn a_person_measured_seated_is_measured_again_standing() {
+    // Measured: a24_s1 119.0 mm, 98.0% tracked (251.3 mm, 86.0% without);
+    // a24_s5 124.7 mm, 96.2% (221.3 mm, 84.6%).
+    for name in ["a24_s1_t1", "a24_s5_t2"] {
+        let (frames, tracked, with, regrown) = recording_error(name, TrackerConfig::default());
+        let mut off = TrackerConfig::default();
+        off.calibration.regrow_ratio = 0.0;
+        let (_, tracked_off, without, regrown_off) = recording_error(name, off);
+        println!(
+            "{name}: measured again {regrown} times; {tracked} / {frames} frames tracked, {:.0} mm (without: {tracked_off}, {:.0} mm)",
+            1000.0 * with,
+            1000.0 * without
+        );
+        assert_eq!(regrown_off, 0);
+        assert!(regrown >= 1, "{name}: never measured again");
+        assert!(
+            tracked as f64 >= 0.95 * frames as f64,
+            "{name}: tracked {tracked} of {frames}"
+        );
+        assert!(with <= 0.14, "{name}: {:.0} mm", 1000.0 * with);
+        assert!(
+            without - with >= 0.08,
+            "{name}: {:.0} vs {:.0} mm",
+            1000.0 * with,
+            1000.0 * without
+        );
+    }
+}

@@ -53,6 +53,14 @@ pub struct CalibrationConfig {
     /// feet are found with the torso upright) for this long, and the body model
     /// rescaled to the median so far, seconds. Default 1.
     pub upright_refine_s: f32,
+    /// A person lost and seen upright again (the upright start's head and feet)
+    /// taller than the measured height by more than this fraction was not
+    /// standing when measured (an upright start while seated or crouched, then
+    /// standing up: the small model cannot reach and the fit fails): measured
+    /// again from this frame, as a new start, instead of resuming with the old
+    /// measures. Nobody grows; a person who sits down keeps the height. 0 turns
+    /// it off. Default 0.1.
+    pub regrow_ratio: f32,
 }
 
 impl Default for CalibrationConfig {
@@ -75,6 +83,7 @@ impl Default for CalibrationConfig {
             span_per_height: 1.03,
             upright_hold_s: 0.0,
             upright_refine_s: 1.0,
+            regrow_ratio: 0.1,
         }
     }
 }

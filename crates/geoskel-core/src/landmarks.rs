@@ -1255,9 +1255,12 @@ mod tests {
     fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
-        let fields: [(&str, Set); 3] = [
+        let fields: [(&str, Set); 4] = [
             ("landmarks.hand_front_of_other_shoulder_m", |c, v| {
                 c.landmarks.hand_front_of_other_shoulder_m = v
+            }),
+            ("calibration.regrow_ratio", |c, v| {
+                c.calibration.regrow_ratio = v
             }),
             ("landmarks.hand_lock_m", |c, v| c.landmarks.hand_lock_m = v),
             ("fit.unobserved_hang_weight", |c, v| {

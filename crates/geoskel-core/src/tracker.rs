@@ -271,6 +271,8 @@ pub struct Tracker {
     refine_frames: u32,
     /// Frames whose fit failed the plausibility check, and the last reason.
     implausible_frames: u64,
+    /// Times a person lost was measured again, taller upright than measured.
+    regrown: u64,
     last_implausible: Implausible,
     measures: Option<BodyMeasures>,
     tracks: LabelTracks,
@@ -454,6 +456,7 @@ impl Tracker {
             limb_dof_len,
             refine_frames: 0,
             implausible_frames: 0,
+            regrown: 0,
             last_implausible: Implausible::None,
             obs_len: 0,
             measures: None,
@@ -1060,6 +1063,20 @@ impl Tracker {
             t.arms_down_start = true;
             t.fit_ready = false;
         };
+        let taller = match self.measures {
+            Some(m) => {
+                cc.regrow_ratio > 0.0
+                    && height > (1.0 + cc.regrow_ratio) * m.height_m * cc.tpose_extent_fraction
+            }
+            None => false,
+        };
+        if taller && self.state == TrackState::Lost {
+            // Taller upright than measured: measured sitting or crouched (nobody
+            // grows). Measured again from here.
+            self.measures = None;
+            self.up_len = 0;
+            self.regrown += 1;
+        }
         if self.state == TrackState::Lost && self.measures.is_some() {
             // A known person back, upright: resume.
             start(self);
@@ -1501,46 +1518,63 @@ impl Tracker {
         });
     }
 
-    /// After an upright start: another height observation where head and feet are
-    /// found with the body upright, and the model rescaled to the median so far
-    /// (keeping the pose).
-    fn refine_height(&mut self, center: [f32; 3], lab: &[Option<usize>; 5]) {
+    /// The height observation of this frame's labels: head and both feet found,
+    /// the head straight above the feet (within 15°) and the feet apart by less
+    /// than half the height; `None` otherwise.
+    fn upright_observation(
+        &self,
+        center: [f32; 3],
+        lab: &[Option<usize>; 5],
+    ) -> Option<TPoseObservation> {
         let p = |l: usize| lab[l].map(|i| self.ext.items[i].pos);
         let (Some(head), Some(lf), Some(rf)) = (p(0), p(3), p(4)) else {
-            return;
+            return None;
         };
         let feet = mid(lf, rf);
         let axis = sub(head, feet);
         let height = norm(axis);
-        // Upright: the head straight above the feet (within 15°) and the feet apart
-        // by less than half the height.
         if !(-axis[1] >= 0.966 * height) || norm(sub(lf, rf)) > 0.5 * height {
-            return;
+            return None;
         }
-        if self.up_len >= MAX_CALIBRATION_FRAMES {
-            return;
-        }
-        self.up_obs[self.up_len] = TPoseObservation {
+        Some(TPoseObservation {
             tau_low: 0.0,
             tau_high: 0.0,
             height_m: height,
             span_m: 0.0,
             center_height_m: dot(sub(center, feet), axis) / height.max(1e-6),
             pos: [head, lf, rf, lf, rf],
+        })
+    }
+
+    /// The body measures become `m`: the model rescaled, the pose kept.
+    fn rescale(&mut self, m: BodyMeasures) {
+        self.measures = Some(m);
+        // (calibrate_model zeroes `q`; the pose is kept in `q_prev`, which the
+        // fit overwrites anyway.)
+        self.q_prev.copy_from_slice(&self.q);
+        let s = 0.896 * m.height_m as f64 / self.model_height;
+        self.calibrate_model(s, &m);
+        self.q.copy_from_slice(&self.q_prev);
+        self.tracks.head_min_rise_m = HEAD_MIN_RISE * m.height_m;
+    }
+
+    /// After an upright start: another height observation where head and feet are
+    /// found with the body upright, and the model rescaled to the median so far
+    /// (keeping the pose).
+    fn refine_height(&mut self, center: [f32; 3], lab: &[Option<usize>; 5]) {
+        let Some(ob) = self.upright_observation(center, lab) else {
+            return;
         };
+        if self.up_len >= MAX_CALIBRATION_FRAMES {
+            return;
+        }
+        self.up_obs[self.up_len] = ob;
         self.up_len += 1;
         let cc = self.config.calibration.clone();
         let m = calibration::measure_upright(&cc, &self.up_obs[..self.up_len]);
         let Some(old) = self.measures else { return };
         if (m.height_m - old.height_m).abs() > 0.005 * old.height_m {
-            self.measures = Some(m);
-            // (calibrate_model zeroes `q`; the pose is kept in `q_prev`, which the
-            // fit overwrites anyway.)
-            self.q_prev.copy_from_slice(&self.q);
-            let s = 0.896 * m.height_m as f64 / self.model_height;
-            self.calibrate_model(s, &m);
-            self.q.copy_from_slice(&self.q_prev);
-            self.tracks.head_min_rise_m = HEAD_MIN_RISE * m.height_m;
+            self.rescale(m);
         }
     }
 
@@ -1578,6 +1612,12 @@ impl Tracker {
     /// Foreground pixels the last frame's person selection dropped.
     pub fn person_dropped(&self) -> usize {
         self.select.last_dropped
+    }
+
+    /// How often the height was measured again while tracking, a taller person
+    /// upright than the one measured (`calibration.regrow_ratio`).
+    pub fn regrown(&self) -> u64 {
+        self.regrown
     }
 
     /// Frames whose fit failed the plausibility check (and were reported lost),
@@ -1883,6 +1923,7 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
         c.landmarks.hand_front_of_other_shoulder_m,
     )?;
     non_neg("landmarks.hand_lock_m", c.landmarks.hand_lock_m)?;
+    non_neg("calibration.regrow_ratio", c.calibration.regrow_ratio)?;
     if !(c.landmarks.hand_lock_ratio.is_finite() && c.landmarks.hand_lock_ratio >= 1.0) {
         return Err(Error::Config {
             field: "landmarks.hand_lock_ratio",

@@ -19,13 +19,28 @@ struct Run {
     tracked_absent: usize,
     /// Mean joint error over the tracked frames after the return, metres.
     joint_err_after: f64,
+    /// Per frame, the mean joint error when tracked, metres.
+    per_frame: Vec<Option<f64>>,
+}
+
+impl Run {
+    /// Mean joint error over the tracked frames from frame `from` on, and how many.
+    fn error_from(&self, from: usize) -> (f64, usize) {
+        let v: Vec<f64> = self.per_frame[from..].iter().flatten().copied().collect();
+        (v.iter().sum::<f64>() / v.len().max(1) as f64, v.len())
+    }
 }
 
 fn run(scene: &Scene, seconds: f32) -> Run {
+    run_with(scene, seconds, TrackerConfig::default()).0
+}
+
+/// [`run`] with `config`; also how often the tracker measured the person again.
+fn run_with(scene: &Scene, seconds: f32, config: TrackerConfig) -> (Run, u64) {
     let k = scene.profile.intrinsics();
     let n = (seconds as f64 * k.fps).round() as usize;
     let bg = scene.render_background();
-    let mut t = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).unwrap();
+    let mut t = Tracker::new(config, k, Some(&bg.depth)).unwrap();
     let mut pose = Pose::default();
     let mut r = Run {
         frames: n,
@@ -35,6 +50,7 @@ fn run(scene: &Scene, seconds: f32) -> Run {
         recover_frames: None,
         tracked_absent: 0,
         joint_err_after: 0.0,
+        per_frame: vec![None; n],
     };
     let (mut err_a, mut err_an) = (0.0f64, 0usize);
     let (mut err, mut err_n) = (0.0f64, 0usize);
@@ -89,6 +105,7 @@ fn run(scene: &Scene, seconds: f32) -> Run {
             }
             let sk = f.skeleton.as_ref().unwrap();
             let j = pose.joints.unwrap();
+            let before = err;
             for (a, b) in j.iter().zip(&sk.joints) {
                 let e = (((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2))
                     as f64)
@@ -100,11 +117,12 @@ fn run(scene: &Scene, seconds: f32) -> Run {
                 }
             }
             err_n += 16;
+            r.per_frame[i] = Some((err - before) / 16.0);
         }
     }
     r.joint_err = err / err_n.max(1) as f64;
     r.joint_err_after = err_a / err_an.max(1) as f64;
-    r
+    (r, t.regrown())
 }
 
 /// Standing with the arms down at the start, then the scripted motion: tracking
@@ -274,4 +292,65 @@ fn tracks_the_person_nearest_the_centre_of_two() {
     assert!(both_tracked as f64 >= 0.9 * frames as f64);
     assert!(diff < 0.01, "{:.1} mm from the person alone", 1000.0 * diff);
     assert!(parts >= 2 && dropped > 100);
+}
+
+/// Crouched at the start (arms hanging, about a fifth shorter than standing), then
+/// standing up into the motion: the upright start measures the crouched height and
+/// the tracker goes on tracking, with a model too small and labels astray, never
+/// lost. The height probe (`calibration.regrow_probe_s`) sees the person standing,
+/// taller by more than `calibration.regrow_ratio`, and has the person measured
+/// again. Waving, the error from 2.5 s on is then within 15 mm of a standing
+/// start's; stepping sideways it is not (measured: 69 / 79 / 167 mm against 31 /
+/// 35 / 42 mm from a standing start), but still far below the error without.
+#[test]
+fn a_crouched_start_is_measured_again_standing() {
+    // Measured, from 2.5 s: wave 28.1 / 30.1 / 35.8 mm (standing start 22.9 / 26.2
+    // / 32.7; without 181.5 / 255.7 / 362.2); step_sideways 68.7 / 79.2 / 167.1 mm
+    // (without 162.0 / 191.6 / 216.7).
+    for motion in [Motion::Wave, Motion::StepSideways] {
+        for body in [BodyShape::SHORT, BodyShape::AVERAGE, BodyShape::TALL] {
+            let mut scene = Scene::new(CameraProfile::TimeOfFlight, body, motion);
+            scene.start_crouched = true;
+            let (r, regrown) = run_with(&scene, 4.0, TrackerConfig::default());
+            let mut off = TrackerConfig::default();
+            off.calibration.regrow_ratio = 0.0;
+            let (r0, regrown0) = run_with(&scene, 4.0, off);
+            // The same motion from a standing start, for reference.
+            scene.start_crouched = false;
+            scene.start_upright = true;
+            let (up, _) = run_with(&scene, 4.0, TrackerConfig::default());
+            // From 2.5 s: standing since 1.6 s (the end of the blend).
+            let from = (2.5 * scene.profile.intrinsics().fps) as usize;
+            let (e, n) = r.error_from(from);
+            let (e0, _) = r0.error_from(from);
+            let (eu, _) = up.error_from(from);
+            println!(
+                "crouched start, ToF, {:.2} m {}: measured again {regrown} times; tracked {} / {} frames; from 2.5 s {n} frames tracked, joint error {:.1} mm (without: {:.1} mm; from a standing start {:.1} mm)",
+                body.height_m,
+                motion.name(),
+                r.tracked,
+                r.present,
+                1000.0 * e,
+                1000.0 * e0,
+                1000.0 * eu
+            );
+            assert_eq!(regrown0, 0);
+            assert!(regrown >= 1, "never measured again");
+            assert_eq!(n, r.frames - from, "not tracked in every frame from 2.5 s");
+            assert!(
+                e0 - e >= 0.04,
+                "{:.0} vs {:.0} mm without",
+                1000.0 * e,
+                1000.0 * e0
+            );
+            if motion == Motion::Wave {
+                assert!(
+                    e <= eu + 0.015,
+                    "{:.0} vs {:.0} mm from a standing start",
+                    1000.0 * e,
+                    1000.0 * eu
+                );
+            }
+        }
+    }
 }

@@ -61,6 +61,14 @@ pub struct CalibrationConfig {
     /// measures. Nobody grows; a person who sits down keeps the height. 0 turns
     /// it off. Default 0.1.
     pub regrow_ratio: f32,
+    /// While tracking (after the refinement), how often the person's height is
+    /// probed as the upright start would measure it: head and feet by geometry,
+    /// over a sweep of τ, only when the foreground's vertical extent already
+    /// exceeds the measured height by `regrow_ratio`. Two probes in a row taller
+    /// by that ratio and the person is measured again: a crouched or seated start
+    /// that stands up without the fit failing. Seconds; 0 probes every frame.
+    /// Default 0.2.
+    pub regrow_probe_s: f32,
 }
 
 impl Default for CalibrationConfig {
@@ -84,6 +92,7 @@ impl Default for CalibrationConfig {
             upright_hold_s: 0.0,
             upright_refine_s: 1.0,
             regrow_ratio: 0.1,
+            regrow_probe_s: 0.2,
         }
     }
 }

@@ -1255,7 +1255,10 @@ mod tests {
     fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
-        let fields: [(&str, Set); 4] = [
+        let fields: [(&str, Set); 5] = [
+            ("calibration.regrow_probe_s", |c, v| {
+                c.calibration.regrow_probe_s = v
+            }),
             ("landmarks.hand_front_of_other_shoulder_m", |c, v| {
                 c.landmarks.hand_front_of_other_shoulder_m = v
             }),

@@ -273,6 +273,10 @@ pub struct Tracker {
     implausible_frames: u64,
     /// Times a person lost was measured again, taller upright than measured.
     regrown: u64,
+    /// Consecutive height probes (`probe_height`) that found the person taller.
+    taller_probes: u32,
+    /// The next upright start follows a height probe (`probe_height`).
+    probe_restart: bool,
     last_implausible: Implausible,
     measures: Option<BodyMeasures>,
     tracks: LabelTracks,
@@ -457,6 +461,8 @@ impl Tracker {
             refine_frames: 0,
             implausible_frames: 0,
             regrown: 0,
+            taller_probes: 0,
+            probe_restart: false,
             last_implausible: Implausible::None,
             obs_len: 0,
             measures: None,
@@ -693,6 +699,9 @@ impl Tracker {
                 for l in 1..out.landmarks.len() {
                     out.landmarks[l] = None;
                 }
+            }
+            if self.state == TrackState::Tracking {
+                self.probe_height(out);
             }
         } else {
             self.fit_ready = false;
@@ -1060,7 +1069,9 @@ impl Tracker {
             }
             t.state = TrackState::Tracking;
             t.weak_since_s = 0.0;
-            t.arms_down_start = true;
+            // (Not after the height probe: measured again in mid-motion, the
+            // arms are not known to hang.)
+            t.arms_down_start = !std::mem::take(&mut t.probe_restart);
             t.fit_ready = false;
         };
         let taller = match self.measures {
@@ -1558,6 +1569,83 @@ impl Tracker {
         self.tracks.head_min_rise_m = HEAD_MIN_RISE * m.height_m;
     }
 
+    /// Every `calibration.regrow_probe_s` while tracking (after the refinement): is
+    /// the person, seen as the upright start sees one (head and feet by geometry,
+    /// over a sweep of τ), taller than measured by more than
+    /// `calibration.regrow_ratio`? The labels cannot tell: a model too small for
+    /// the person (measured crouched) keeps the real head out of its reach, and at
+    /// its τ the head may not even be a region. Two such probes in a row and the
+    /// person is measured again (lost for this frame; the next upright frame starts
+    /// anew). Runs after the fit: the sweep reuses this frame's extremity buffers.
+    fn probe_height(&mut self, out: &mut Pose) {
+        let cc = &self.config.calibration;
+        let (Some(m), Some(center)) = (self.measures, out.landmarks[Landmark::Center as usize])
+        else {
+            return;
+        };
+        let every = ((cc.regrow_probe_s as f64 * self.camera.fps).round() as u64).max(1);
+        if !(cc.regrow_ratio > 0.0) || self.refine_frames > 0 || self.frame % every != 0 {
+            return;
+        }
+        // Cheap test first: the foreground's vertical extent must exceed the
+        // measured height by the ratio (a taller person upright does).
+        let need = (1.0 + cc.regrow_ratio) * m.height_m * cc.tpose_extent_fraction;
+        if !(self.fg_vertical_extent() > need) {
+            self.taller_probes = 0;
+            return;
+        }
+        let max_d = self.map.max_dist();
+        let top = cc.tau_max_m.min(max_d - self.config.landmarks.min_extent_m);
+        let step = 2.0 * cc.tau_step_m.max(0.005);
+        let mut tau = cc.tau_min_m.max(0.2);
+        let mut height = None;
+        while tau <= top {
+            self.extremities_at(tau);
+            if let Some(l) = calibration::upright_labels(&self.ext, center) {
+                height = self.upright_observation(center, &l).map(|o| o.height_m);
+                break;
+            }
+            tau += step;
+        }
+        if height.is_some_and(|h| h > need) {
+            self.taller_probes += 1;
+        } else {
+            self.taller_probes = 0;
+        }
+        if self.taller_probes >= 2 {
+            self.taller_probes = 0;
+            self.measures = None;
+            self.up_len = 0;
+            self.regrown += 1;
+            self.probe_restart = true;
+            self.state = TrackState::Lost;
+            self.fit_ready = false;
+            // This frame's fit, of the wrong size, is not reported.
+            out.joints = None;
+            out.dofs = 0;
+            for l in 1..out.landmarks.len() {
+                out.landmarks[l] = None;
+            }
+        }
+    }
+
+    /// Top to bottom of the foreground's points along the camera's y axis, metres.
+    fn fg_vertical_extent(&self) -> f32 {
+        let fg = &self.fg;
+        let roi = fg.roi;
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for y in roi.y0..roi.y1 {
+            for i in y * fg.width + roi.x0..y * fg.width + roi.x1 {
+                if fg.is_fg(i) {
+                    let v = fg.points[i][1];
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+            }
+        }
+        (hi - lo).max(0.0)
+    }
+
     /// After an upright start: another height observation where head and feet are
     /// found with the body upright, and the model rescaled to the median so far
     /// (keeping the pose).
@@ -1924,6 +2012,7 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     )?;
     non_neg("landmarks.hand_lock_m", c.landmarks.hand_lock_m)?;
     non_neg("calibration.regrow_ratio", c.calibration.regrow_ratio)?;
+    non_neg("calibration.regrow_probe_s", c.calibration.regrow_probe_s)?;
     if !(c.landmarks.hand_lock_ratio.is_finite() && c.landmarks.hand_lock_ratio >= 1.0) {
         return Err(Error::Config {
             field: "landmarks.hand_lock_ratio",

@@ -52,6 +52,22 @@ impl BodyPose {
         p
     }
 
+    /// Crouched with the arms hanging: hips flexed 60°, knees bent 110°, the trunk
+    /// leaning 20° forward (about a fifth shorter than standing, head to feet): an
+    /// upright start measured here is too short for the person standing up.
+    pub fn crouched() -> Self {
+        let mut p = BodyPose::arms_down();
+        let leg = Limb {
+            abd: 10.0 * DEG,
+            flex: 60.0 * DEG,
+            bend_angle: 110.0 * DEG,
+            bend: [0.0; 3],
+        };
+        p.legs = [leg, leg];
+        p.spine_flex = 20.0 * DEG;
+        p
+    }
+
     /// The T-pose: arms horizontal to the sides, legs slightly apart.
     pub fn t_pose() -> Self {
         let arm = Limb {

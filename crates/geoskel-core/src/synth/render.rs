@@ -95,6 +95,9 @@ pub struct Scene {
     /// Start standing with the arms hanging instead of the T-pose (the motion
     /// blends in from that pose as it does from the T-pose).
     pub start_upright: bool,
+    /// Start crouched with the arms hanging ([`BodyPose::crouched`]; before
+    /// `start_upright`), then the motion blends in from there.
+    pub start_crouched: bool,
     /// The person is out of view over this time span, seconds from the start:
     /// frames in it show the empty scene (`skeleton` is `None`).
     pub absent_s: Option<(f32, f32)>,
@@ -122,6 +125,7 @@ impl Scene {
             seed: 7,
             noise: true,
             start_upright: false,
+            start_crouched: false,
             absent_s: None,
             x_m: 0.0,
         }
@@ -151,7 +155,9 @@ impl Scene {
     /// The skeleton at frame `index`.
     pub fn skeleton(&self, index: usize) -> Skeleton {
         let t = index as f32 / self.profile.intrinsics().fps as f32;
-        let pose = if self.start_upright {
+        let pose = if self.start_crouched {
+            self.motion.pose_from(t, &BodyPose::crouched())
+        } else if self.start_upright {
             self.motion.pose_from(t, &BodyPose::arms_down())
         } else {
             self.motion.pose(t)

@@ -985,26 +985,34 @@ impl Tracker {
         }
     }
 
+    /// The upright start's sweep: the lowest τ (from 0.2 m, in steps of two
+    /// `calibration.tau_step_m`) at which the extremities show an upright person
+    /// ([`calibration::upright_labels`]), with those labels; `self.ext` holds that
+    /// τ's extremities.
+    fn upright_sweep(&mut self, center: [f32; 3]) -> Option<(f32, [Option<usize>; 5])> {
+        let cc = &self.config.calibration;
+        let top = cc
+            .tau_max_m
+            .min(self.map.max_dist() - self.config.landmarks.min_extent_m);
+        let step = 2.0 * cc.tau_step_m.max(0.005);
+        let mut tau = cc.tau_min_m.max(0.2);
+        while tau <= top {
+            self.extremities_at(tau);
+            if let Some(l) = calibration::upright_labels(&self.ext, center) {
+                return Some((tau, l));
+            }
+            tau += step;
+        }
+        None
+    }
+
     /// Looks for an upright person facing the camera (head up, two feet down, arms
     /// anywhere) by sweeping τ; starts tracking after the pose has been seen for the
     /// hold time, with measures from the height (the arm span from anthropometry),
     /// or at once for a person already measured.
     fn seek_upright(&mut self, center: [f32; 3], out: &mut Pose) {
         let cc = self.config.calibration.clone();
-        let max_d = self.map.max_dist();
-        let top = cc.tau_max_m.min(max_d - self.config.landmarks.min_extent_m);
-        let step = 2.0 * cc.tau_step_m.max(0.005);
-        let mut tau = cc.tau_min_m.max(0.2);
-        let mut found = None;
-        while tau <= top {
-            self.extremities_at(tau);
-            if let Some(l) = calibration::upright_labels(&self.ext, center) {
-                found = Some((tau, l));
-                break;
-            }
-            tau += step;
-        }
-        let Some((tau, lab)) = found else {
+        let Some((tau, lab)) = self.upright_sweep(center) else {
             self.up_len = 0;
             return;
         };
@@ -1594,19 +1602,10 @@ impl Tracker {
             self.taller_probes = 0;
             return;
         }
-        let max_d = self.map.max_dist();
-        let top = cc.tau_max_m.min(max_d - self.config.landmarks.min_extent_m);
-        let step = 2.0 * cc.tau_step_m.max(0.005);
-        let mut tau = cc.tau_min_m.max(0.2);
-        let mut height = None;
-        while tau <= top {
-            self.extremities_at(tau);
-            if let Some(l) = calibration::upright_labels(&self.ext, center) {
-                height = self.upright_observation(center, &l).map(|o| o.height_m);
-                break;
-            }
-            tau += step;
-        }
+        let height = self
+            .upright_sweep(center)
+            .and_then(|(_, l)| self.upright_observation(center, &l))
+            .map(|o| o.height_m);
         if height.is_some_and(|h| h > need) {
             self.taller_probes += 1;
         } else {

@@ -271,7 +271,8 @@ pub struct Tracker {
     refine_frames: u32,
     /// Frames whose fit failed the plausibility check, and the last reason.
     implausible_frames: u64,
-    /// Times a person lost was measured again, taller upright than measured.
+    /// Times the person was measured again, taller upright than measured (lost and
+    /// seen again, or found so by the height probe).
     regrown: u64,
     /// Consecutive height probes (`probe_height`) that found the person taller.
     taller_probes: u32,
@@ -1701,8 +1702,9 @@ impl Tracker {
         self.select.last_dropped
     }
 
-    /// How often the height was measured again while tracking, a taller person
-    /// upright than the one measured (`calibration.regrow_ratio`).
+    /// How often the person was measured again, seen upright taller than measured
+    /// (`calibration.regrow_ratio`): when back after being lost, or by the height
+    /// probe while tracking (`calibration.regrow_probe_s`).
     pub fn regrown(&self) -> u64 {
         self.regrown
     }

@@ -299,14 +299,14 @@ fn tracks_the_person_nearest_the_centre_of_two() {
 /// the tracker goes on tracking, with a model too small and labels astray, never
 /// lost. The height probe (`calibration.regrow_probe_s`) sees the person standing,
 /// taller by more than `calibration.regrow_ratio`, and has the person measured
-/// again. Waving, the error from 2.5 s on is then within 15 mm of a standing
-/// start's; stepping sideways it is not (measured: 69 / 79 / 167 mm against 31 /
-/// 35 / 42 mm from a standing start), but still far below the error without.
+/// again (by the upright start: arms held out in mid-motion are no T-pose held
+/// for calibration), and the error from 2.5 s on is within 15 mm of a standing
+/// start's.
 #[test]
 fn a_crouched_start_is_measured_again_standing() {
     // Measured, from 2.5 s: wave 28.1 / 30.1 / 35.8 mm (standing start 22.9 / 26.2
-    // / 32.7; without 181.5 / 255.7 / 362.2); step_sideways 68.7 / 79.2 / 167.1 mm
-    // (without 162.0 / 191.6 / 216.7).
+    // / 32.7; without 181.5 / 255.7 / 362.2); step_sideways 34.9 / 38.5 / 47.4 mm
+    // (standing start 31.1 / 34.9 / 42.2; without 162.0 / 191.6 / 216.7).
     for motion in [Motion::Wave, Motion::StepSideways] {
         for body in [BodyShape::SHORT, BodyShape::AVERAGE, BodyShape::TALL] {
             let mut scene = Scene::new(CameraProfile::TimeOfFlight, body, motion);
@@ -343,14 +343,12 @@ fn a_crouched_start_is_measured_again_standing() {
                 1000.0 * e,
                 1000.0 * e0
             );
-            if motion == Motion::Wave {
-                assert!(
-                    e <= eu + 0.015,
-                    "{:.0} vs {:.0} mm from a standing start",
-                    1000.0 * e,
-                    1000.0 * eu
-                );
-            }
+            assert!(
+                e <= eu + 0.015,
+                "{:.0} vs {:.0} mm from a standing start",
+                1000.0 * e,
+                1000.0 * eu
+            );
         }
     }
 }

@@ -905,6 +905,12 @@ impl Tracker {
     /// Looks for the T-pose by sweeping τ; calibrates after it has been held.
     fn seek_tpose(&mut self, center: [f32; 3], out: &mut Pose) {
         let cc = self.config.calibration.clone();
+        if self.probe_restart && cc.upright {
+            // Measured again in mid-motion (the height probe): arms held out are
+            // no T-pose held for calibration.
+            self.seek_upright(center, out);
+            return;
+        }
         let max_d = self.map.max_dist();
         let mut tau = cc.tau_min_m;
         let mut low = None;

@@ -22,11 +22,25 @@ pub fn prepare(profile: CameraProfile, n: usize) -> Prepared {
 
 /// [`prepare`] for any scene (another distance, body or motion).
 pub fn prepare_scene(scene: Scene, n: usize) -> Prepared {
+    // The settings a user of that sensor runs with (`track --sensor`).
+    let config = TrackerConfig::for_sensor(scene.profile.sensor());
+    prepare_scene_with(scene, n, config)
+}
+
+/// The settings a user of `profile`'s sensor runs with, a frame wider than 400
+/// pixels tracked as blocks of 2×2 pixels (`preprocess.max_width` 400: a 640×480
+/// frame as 320×240).
+pub fn blocks(profile: CameraProfile) -> TrackerConfig {
+    let mut c = TrackerConfig::for_sensor(profile.sensor());
+    c.preprocess.max_width = 400;
+    c
+}
+
+/// [`prepare_scene`] with the given settings.
+pub fn prepare_scene_with(scene: Scene, n: usize, config: TrackerConfig) -> Prepared {
     let profile = scene.profile;
     let k = profile.intrinsics();
     let bg = scene.render_background();
-    // The settings a user of that sensor runs with (`track --sensor`).
-    let config = TrackerConfig::for_sensor(profile.sensor());
     let mut tracker = Tracker::new(config, k, Some(&bg.depth)).expect("tracker");
     let mut pose = Pose::default();
     let start = (1.6 * k.fps) as usize;
@@ -71,9 +85,14 @@ pub struct Occluded {
 /// before the first frame in which the flow runs and the frames from there up to
 /// the `n`-th frame with flow.
 pub fn prepare_occluded(scene: Scene, n: usize) -> Occluded {
+    let config = TrackerConfig::for_sensor(scene.profile.sensor());
+    prepare_occluded_with(scene, n, config)
+}
+
+/// [`prepare_occluded`] with the given settings.
+pub fn prepare_occluded_with(scene: Scene, n: usize, config: TrackerConfig) -> Occluded {
     let k = scene.profile.intrinsics();
     let bg = scene.render_background();
-    let config = TrackerConfig::for_sensor(scene.profile.sensor());
     let mut tracker = Tracker::new(config, k, Some(&bg.depth)).expect("tracker");
     let mut pose = Pose::default();
     let stamp = |i: usize| (i as f64 * 1e9 / k.fps) as i64;

@@ -13,12 +13,15 @@ use geoskel_core::Pose;
 use std::hint::black_box;
 
 fn full_frame(c: &mut Criterion) {
-    use geoskel_benches::{prepare_occluded, prepare_scene};
+    use geoskel_benches::{
+        blocks, prepare_occluded, prepare_occluded_with, prepare_scene, prepare_scene_with,
+    };
     use geoskel_core::synth::{BodyShape, Motion, Scene};
     let mut g = c.benchmark_group("frame");
     // Both profiles' waving person, and the case: a person at about 2 m
-    // (Kinect, about 48,000 foreground pixels); then the frames where a hand lost in
-    // front of the body is carried by the flow.
+    // (Kinect, about 48,000 foreground pixels; `_blocks`: tracked as 320×240 blocks
+    // of 2×2 pixels, about 12,000, `preprocess.max_width` 400); then the
+    // frames where a hand lost in front of the body is carried by the flow.
     let near = |motion| {
         let mut s = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, motion);
         s.distance_m = 2.0;
@@ -28,6 +31,10 @@ fn full_frame(c: &mut Criterion) {
         (prepare(CameraProfile::Kinect, 8), "kinect"),
         (prepare(CameraProfile::TimeOfFlight, 8), "tof"),
         (prepare_scene(near(Motion::Wave), 8), "kinect_2m"),
+        (
+            prepare_scene_with(near(Motion::Wave), 8, blocks(CameraProfile::Kinect)),
+            "kinect_2m_blocks",
+        ),
     ];
     let mut pose = Pose::default();
     for (mut p, name) in cases {
@@ -47,8 +54,9 @@ fn full_frame(c: &mut Criterion) {
             })
         });
     }
-    for (name, scene) in [
-        ("kinect_2m", near(Motion::HandFront)),
+    for (name, scene, as_blocks) in [
+        ("kinect_2m", near(Motion::HandFront), false),
+        ("kinect_2m_blocks", near(Motion::HandFront), true),
         (
             "tof",
             Scene::new(
@@ -56,9 +64,14 @@ fn full_frame(c: &mut Criterion) {
                 BodyShape::AVERAGE,
                 Motion::HandFront,
             ),
+            false,
         ),
     ] {
-        let o = prepare_occluded(scene, 30);
+        let o = if as_blocks {
+            prepare_occluded_with(scene, 30, blocks(CameraProfile::Kinect))
+        } else {
+            prepare_occluded(scene, 30)
+        };
         g.throughput(Throughput::Elements(o.foreground as u64));
         // Only the frames in which the flow runs are timed, in turn: the sequence
         // goes on from where the last sample left it (criterion calls the routine
@@ -125,17 +138,22 @@ fn median(c: &mut Criterion) {
 }
 
 fn graph_and_geodesic(c: &mut Criterion) {
-    use geoskel_benches::prepare_scene;
+    use geoskel_benches::{blocks, prepare_scene, prepare_scene_with};
     use geoskel_core::synth::{BodyShape, Motion, Scene};
     let mut g = c.benchmark_group("geodesic");
     // Both profiles' waving person, and the Kinect one at 2 m (the issue's
-    // 50,000-node frame: about 48,000 foreground pixels).
+    // 50,000-node frame: about 48,000 foreground pixels); and that frame as 2×2
+    // blocks (`_blocks`, `preprocess.max_width` 400: about 12,000 nodes).
     let mut near = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
     near.distance_m = 2.0;
     let cases = [
         (prepare(CameraProfile::Kinect, 1), "kinect"),
         (prepare(CameraProfile::TimeOfFlight, 1), "tof"),
-        (prepare_scene(near, 1), "kinect_2m"),
+        (prepare_scene(near.clone(), 1), "kinect_2m"),
+        (
+            prepare_scene_with(near, 1, blocks(CameraProfile::Kinect)),
+            "kinect_2m_blocks",
+        ),
     ];
     for (p, name) in &cases {
         let t = &p.tracker;
@@ -144,7 +162,8 @@ fn graph_and_geodesic(c: &mut Criterion) {
         let src = t.center_pixel().expect("centre") as usize;
         g.throughput(Throughput::Elements(fg.count as u64));
         let mut graph = Graph::new(fg.width, fg.height);
-        let inv_f = 1.0 / t.camera().fx.min(t.camera().fy) as f32;
+        let k = t.block_camera();
+        let inv_f = 1.0 / k.fx.min(k.fy) as f32;
         // Built once here as well: the Dijkstra benchmarks below must not depend on
         // the graph benchmark having run (a filter can skip it, and they would time
         // an empty graph).

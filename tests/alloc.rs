@@ -12,7 +12,19 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn track_allocates_nothing_after_the_first_frame() {
-    for profile in CameraProfile::ALL {
+    // Each profile as tracked by default (every pixel), and the Kinect-class one as
+    // 2×2 blocks too (`preprocess.max_width` 400).
+    let blocks = {
+        let mut c = TrackerConfig::default();
+        c.preprocess.max_width = 400;
+        c
+    };
+    let runs = [
+        (CameraProfile::Kinect, TrackerConfig::default()),
+        (CameraProfile::Kinect, blocks),
+        (CameraProfile::TimeOfFlight, TrackerConfig::default()),
+    ];
+    for (profile, config) in runs {
         // A hand passing in front of the body: the occlusion stage (flow, maps,
         // cuts, bridges) runs.
         let scene = Scene::new(profile, BodyShape::AVERAGE, Motion::HandFront);
@@ -23,7 +35,7 @@ fn track_allocates_nothing_after_the_first_frame() {
         let mut frames: Vec<RenderedFrame> = geoskel_tests::render_all(&scene, 3 * fps);
         frames.extend(std::iter::repeat_n(bg.clone(), fps));
         frames.extend(geoskel_tests::render_all(&scene, fps / 2));
-        let mut tracker = Tracker::new(TrackerConfig::default(), k, Some(&bg.depth)).unwrap();
+        let mut tracker = Tracker::new(config, k, Some(&bg.depth)).unwrap();
         let mut pose = Pose::default();
         let mut states = Vec::with_capacity(frames.len());
         tracker

@@ -8,7 +8,19 @@ use geoskel_core::{Pose, Tracker, TrackerConfig};
 #[test]
 fn radix_heap_matches_binary_heap_on_rendered_frames() {
     let mut checked = 0;
-    for profile in CameraProfile::ALL {
+    // Each profile as tracked by default (every pixel), and the Kinect-class one as
+    // 2×2 blocks too (`preprocess.max_width` 400).
+    let blocks = || {
+        let mut c = TrackerConfig::default();
+        c.preprocess.max_width = 400;
+        c
+    };
+    let runs = [
+        (CameraProfile::Kinect, TrackerConfig::default()),
+        (CameraProfile::Kinect, blocks()),
+        (CameraProfile::TimeOfFlight, TrackerConfig::default()),
+    ];
+    for (profile, config) in runs {
         for (body, motion) in [
             (BodyShape::SHORT, Motion::Wave),
             (BodyShape::TALL, Motion::Squat),
@@ -16,12 +28,8 @@ fn radix_heap_matches_binary_heap_on_rendered_frames() {
         ] {
             let scene = Scene::new(profile, body, motion);
             let bg = scene.render_background();
-            let mut tracker = Tracker::new(
-                TrackerConfig::default(),
-                profile.intrinsics(),
-                Some(&bg.depth),
-            )
-            .unwrap();
+            let mut tracker =
+                Tracker::new(config.clone(), profile.intrinsics(), Some(&bg.depth)).unwrap();
             let mut pose = Pose::default();
             for frame in [0, 40, 55] {
                 let f = scene.render(frame);
@@ -50,5 +58,5 @@ fn radix_heap_matches_binary_heap_on_rendered_frames() {
             }
         }
     }
-    assert_eq!(checked, 18);
+    assert_eq!(checked, 27);
 }

@@ -2,9 +2,10 @@
 //! profile's average person waving at distances from 4.6 m to 1.45 m (about 10,000 to
 //! 75,000 foreground pixels; below 2 m the image's edges crop the body), per-stage
 //! medians over `frames × passes` tracked frames:
-//! `cargo run --release -p geoskel-benches --example sweep [frames] [passes] [4.6,2.0,...]`.
+//! `cargo run --release -p geoskel-benches --example sweep [frames] [passes] [4.6,2.0,...]
+//! [wave|occluded] [blocks]` (`blocks`: as 2×2 blocks, `preprocess.max_width` 400).
 
-use geoskel_benches::{prepare_occluded, prepare_scene};
+use geoskel_benches::{blocks, prepare_occluded_with, prepare_scene_with};
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
 use geoskel_core::{Pose, TrackState};
 
@@ -24,12 +25,19 @@ fn main() {
     // front of the body in which the flow runs (each on the tracker as it was
     // before it), instead of the wave.
     let occluded = a.get(3).is_some_and(|s| s == "occluded");
+    // `blocks` anywhere after them: the frame tracked as 2×2 blocks
+    // (`preprocess.max_width` 400), not on every pixel.
+    let config = if a.iter().any(|s| s == "blocks") {
+        blocks(CameraProfile::Kinect)
+    } else {
+        geoskel_core::TrackerConfig::for_sensor(CameraProfile::Kinect.sensor())
+    };
     for z in zs {
         if occluded {
             let mut scene =
                 Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::HandFront);
             scene.distance_m = z;
-            let o = prepare_occluded(scene, 200);
+            let o = prepare_occluded_with(scene, 200, config.clone());
             let mut pose = Pose::default();
             let mut t: Vec<[u32; 7]> = Vec::new();
             for _ in 0..passes {
@@ -47,7 +55,7 @@ fn main() {
         }
         let mut scene = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
         scene.distance_m = z;
-        let mut p = prepare_scene(scene, n);
+        let mut p = prepare_scene_with(scene, n, config.clone());
         let mut pose = Pose::default();
         let mut t: Vec<[u32; 7]> = Vec::new();
         let mut tracked = 0;

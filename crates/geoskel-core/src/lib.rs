@@ -32,6 +32,7 @@
 pub mod buf;
 pub mod calibration;
 pub mod camera;
+pub mod decimate;
 pub mod error;
 pub mod eval;
 pub mod fit;

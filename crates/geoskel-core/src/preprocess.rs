@@ -67,6 +67,15 @@ pub struct PreprocessConfig {
     pub flying_pixel_jump_m: f32,
     /// The flying-pixel jump is at least this many pixel footprints (z / f). Default 3.
     pub flying_pixel_jump_px: f32,
+    /// Frames wider than this many pixels are tracked on blocks of 2 × 2 pixels
+    /// (4 × 4, … until at most this wide; [`crate::decimate`]): with 400, a 640×480
+    /// camera's frame as 320×240, the resolution the Kinect SDK tracks at, on a
+    /// quarter of the nodes (about 4× faster). 0 tracks every frame at its own
+    /// resolution. Default 0 (measured on the synthetic Kinect-class suite, 400
+    /// against 0: joint error without occlusion 29.5 against 31.3 mm, but both
+    /// hands found in 86.4% of the occluded frames against 98.6%, crossed forearms
+    /// losing most: README).
+    pub max_width: u32,
 }
 
 impl Default for PreprocessConfig {
@@ -79,6 +88,7 @@ impl Default for PreprocessConfig {
             background_tol_per_m2: 0.004,
             flying_pixel_jump_m: 0.0,
             flying_pixel_jump_px: 3.0,
+            max_width: 0,
         }
     }
 }

@@ -236,7 +236,14 @@ impl Intensity<'_> {
 #[derive(Debug, Clone)]
 pub struct Tracker {
     config: TrackerConfig,
+    /// The camera it was made for.
+    input_camera: Intrinsics,
+    /// The camera of the image it tracks on: `input_camera`'s blocks
+    /// ([`crate::decimate`]), or the same.
     camera: Intrinsics,
+    /// The input halved into blocks, when the camera is wider than
+    /// `preprocess.max_width`.
+    halver: crate::decimate::Halver,
     proj: Projection,
     pre: Preprocess,
     fg: Foreground,
@@ -416,17 +423,28 @@ impl Tracker {
         let d = model.dofs();
         let kin_scratch = model.kinematics();
         validate_config(&config)?;
-        let (w, h) = (camera.width as usize, camera.height as usize);
-        let n = w * h;
         if let Some(bg) = background {
-            if bg.len() != n {
+            if bg.len() != camera.pixels() {
                 return Err(Error::BufferLength {
                     what: "background",
-                    expected: n,
+                    expected: camera.pixels(),
                     got: bg.len(),
                 });
             }
         }
+        let input_camera = camera;
+        let side =
+            crate::decimate::block_side(camera.width, camera.height, config.preprocess.max_width);
+        let mut halver =
+            crate::decimate::Halver::new(camera.width as usize, camera.height as usize, side);
+        let camera = crate::decimate::block_intrinsics(&input_camera, side);
+        let background_blocks: Option<Vec<u16>> = match background {
+            Some(bg) if side > 1 => Some(halver.halve(bg, None).0.to_vec()),
+            _ => None,
+        };
+        let background = background_blocks.as_deref().or(background);
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let n = w * h;
         let proj = camera.projection();
         let pre = Preprocess::new(
             config.preprocess.clone(),
@@ -493,13 +511,28 @@ impl Tracker {
             tip_motion: [[0.0; 2]; 4],
             full_extent: [0.0; 4],
             config,
+            input_camera,
             camera,
+            halver,
         })
     }
 
     /// The camera it was made for.
     pub fn camera(&self) -> &Intrinsics {
+        &self.input_camera
+    }
+
+    /// The camera of the image it tracks on, whose pixels index every buffer it
+    /// shows ([`Tracker::foreground`], [`Tracker::graph`], …): [`Tracker::camera`]'s
+    /// blocks of [`Tracker::block_side`] pixels a side.
+    pub fn block_camera(&self) -> &Intrinsics {
         &self.camera
+    }
+
+    /// The side of the blocks it tracks on, pixels (1: every pixel;
+    /// `preprocess.max_width`).
+    pub fn block_side(&self) -> usize {
+        self.halver.side()
     }
     /// The configuration.
     pub fn config(&self) -> &TrackerConfig {
@@ -576,7 +609,7 @@ impl Tracker {
         stamp_ns: i64,
         out: &mut Pose,
     ) -> Result<()> {
-        let n = self.camera.pixels();
+        let n = self.input_camera.pixels();
         if depth.len() != n {
             return Err(Error::BufferLength {
                 what: "depth",
@@ -594,6 +627,31 @@ impl Tracker {
                 });
             }
         }
+        if self.halver.side() <= 1 {
+            return self.track_blocks(depth, intensity, stamp_ns, out);
+        }
+        // The blocks, in the halver's buffers, lent out for the frame (moving a
+        // buffer allocates nothing).
+        let t0 = Instant::now();
+        let mut hv = std::mem::replace(&mut self.halver, crate::decimate::Halver::empty());
+        let blocks = hv.halve(depth, intensity);
+        let r = self.track_blocks(blocks.0, blocks.1, stamp_ns, out);
+        let us = t0.elapsed().as_micros() as u32;
+        self.halver = hv;
+        // The halving counts as preprocessing.
+        out.timings.preprocess_us += us.saturating_sub(out.timings.total_us);
+        out.timings.total_us = us;
+        r
+    }
+
+    /// [`Tracker::track`] on the image of blocks (sizes checked).
+    fn track_blocks(
+        &mut self,
+        depth: &[u16],
+        intensity: Option<Intensity<'_>>,
+        stamp_ns: i64,
+        out: &mut Pose,
+    ) -> Result<()> {
         let t0 = Instant::now();
         let dt_s = match self.last_stamp {
             Some(p) if stamp_ns > p => ((stamp_ns - p) as f64 * 1e-9).min(1.0) as f32,

@@ -123,73 +123,75 @@ fn hsv(h: f32, s: f32, v: f32) -> Color32 {
 }
 
 /// Lays the tracker's buffers over `out` (an image of the camera's size), reading
-/// them in place: nothing of the tracker is copied or changed.
+/// them in place: nothing of the tracker is copied or changed. A tracker that tracks
+/// on blocks of pixels ([`Tracker::block_side`]) colours each block's pixels alike.
 pub fn overlay(tracker: &Tracker, ov: Overlays, out: &mut [Color32]) {
     let fg = tracker.foreground();
-    let n = out.len().min(fg.depth_m.len());
-    if ov.dim_background {
-        for (o, &z) in out[..n].iter_mut().zip(&fg.depth_m) {
-            if z <= 0.0 {
-                *o = darken(*o, 90);
-            }
-        }
-    }
-    if ov.geodesic {
-        let g = tracker.geodesic();
-        let far = if g.far.is_finite() && g.far > 0.0 {
-            g.far
-        } else {
-            1.0
-        };
-        for i in 0..n.min(g.dist.len()) {
-            let d = g.dist[i];
-            if fg.depth_m[i] > 0.0 && d.is_finite() {
-                // Bands every 10 cm over a smooth hue, so that levels can be read.
-                let band = if (d * 10.0).fract() < 0.12 { 0.55 } else { 1.0 };
-                let c = turbo(d / far);
-                let c = Color32::from_rgb(
-                    (c.r() as f32 * band) as u8,
-                    (c.g() as f32 * band) as u8,
-                    (c.b() as f32 * band) as u8,
-                );
-                out[i] = blend(out[i], c, 0.8);
-            }
-        }
-    }
-    if ov.segments {
-        let s = tracker.segment_maps();
-        for (m, &col) in s.maps.iter().zip(&LIMB_COLORS) {
-            if !m.valid {
+    let cam = tracker.camera();
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let s = tracker.block_side().max(1);
+    let (bw, bh) = (fg.width, fg.height);
+    let g = tracker.geodesic();
+    let far = if g.far.is_finite() && g.far > 0.0 {
+        g.far
+    } else {
+        1.0
+    };
+    let maps = tracker.segment_maps();
+    let f = tracker.flow();
+    for y in 0..h.min(bh * s) {
+        for x in 0..w.min(bw * s) {
+            let o = y * w + x;
+            let (bx, by) = (x / s, y / s);
+            let i = by * bw + bx;
+            if o >= out.len() || i >= fg.depth_m.len() {
                 continue;
             }
-            let b = m.bbox;
-            for y in b.y0..b.y1.min(s.height) {
-                for x in b.x0..b.x1.min(s.width) {
-                    let i = y * s.width + x;
-                    if i < n && m.values.get(i).is_some_and(|&v| v > 0) {
-                        out[i] = blend(out[i], col, 0.6);
+            let z = fg.depth_m[i];
+            if ov.dim_background && z <= 0.0 {
+                out[o] = darken(out[o], 90);
+            }
+            if z <= 0.0 {
+                continue;
+            }
+            if ov.geodesic {
+                if let Some(&d) = g.dist.get(i).filter(|d| d.is_finite()) {
+                    // Bands every 10 cm over a smooth hue, so that levels can be read.
+                    let band = if (d * 10.0).fract() < 0.12 { 0.55 } else { 1.0 };
+                    let c = turbo(d / far);
+                    let c = Color32::from_rgb(
+                        (c.r() as f32 * band) as u8,
+                        (c.g() as f32 * band) as u8,
+                        (c.b() as f32 * band) as u8,
+                    );
+                    out[o] = blend(out[o], c, 0.8);
+                }
+            }
+            if ov.segments && maps.width == bw {
+                for (m, &col) in maps.maps.iter().zip(&LIMB_COLORS) {
+                    let b = m.bbox;
+                    if m.valid
+                        && (b.x0..b.x1).contains(&bx)
+                        && (b.y0..b.y1).contains(&by)
+                        && m.values.get(i).is_some_and(|&v| v > 0)
+                    {
+                        out[o] = blend(out[o], col, 0.6);
                     }
                 }
             }
-        }
-    }
-    if ov.flow {
-        let f = tracker.flow();
-        for i in 0..n.min(f.u.len()) {
-            if fg.depth_m[i] <= 0.0 {
-                continue;
+            if ov.flow {
+                if let (Some(&u), Some(&v)) = (f.u.get(i), f.v.get(i)) {
+                    let mag = (u * u + v * v).sqrt();
+                    if mag.is_finite() && mag >= 0.05 {
+                        let c = hsv(
+                            v.atan2(u) / std::f32::consts::TAU,
+                            (mag / 4.0).min(1.0),
+                            1.0,
+                        );
+                        out[o] = blend(out[o], c, 0.75);
+                    }
+                }
             }
-            let (u, v) = (f.u[i], f.v[i]);
-            let mag = (u * u + v * v).sqrt();
-            if !mag.is_finite() || mag < 0.05 {
-                continue;
-            }
-            let c = hsv(
-                v.atan2(u) / std::f32::consts::TAU,
-                (mag / 4.0).min(1.0),
-                1.0,
-            );
-            out[i] = blend(out[i], c, 0.75);
         }
     }
 }
@@ -205,6 +207,53 @@ mod tests {
         assert_eq!(out[0], Color32::BLACK);
         assert!(out[1].b() > out[1].r(), "{:?}", out[1]);
         assert!(out[2].r() > out[2].b(), "{:?}", out[2]);
+    }
+
+    #[test]
+    fn a_tracker_on_blocks_colours_each_blocks_pixels_alike() {
+        use geoskel_core::{Intrinsics, Pose, TrackerConfig};
+        let k = Intrinsics {
+            width: 640,
+            height: 480,
+            fx: 525.0,
+            fy: 525.0,
+            cx: 319.5,
+            cy: 239.5,
+            depth_unit_m: 0.001,
+            fps: 30.0,
+        };
+        let mut config = TrackerConfig::default();
+        config.preprocess.max_width = 400;
+        let mut t = Tracker::new(config, k, None).unwrap();
+        assert_eq!(t.block_side(), 2);
+        // A box at 2 m in the middle of an empty view.
+        let mut depth = vec![0u16; 640 * 480];
+        for y in 101..381 {
+            for x in 201..441 {
+                depth[y * 640 + x] = 2000;
+            }
+        }
+        let mut pose = Pose::default();
+        t.track(&depth, None, 0, &mut pose).unwrap();
+        let ov = Overlays {
+            geodesic: false,
+            segments: false,
+            flow: false,
+            dim_background: true,
+        };
+        let mut out = vec![Color32::WHITE; 640 * 480];
+        overlay(&t, ov, &mut out);
+        // Every 2×2 block alike; the box's inside kept, the view around it dimmed.
+        for y in (0..480).step_by(2) {
+            for x in (0..640).step_by(2) {
+                let c = out[y * 640 + x];
+                for (dx, dy) in [(1, 0), (0, 1), (1, 1)] {
+                    assert_eq!(out[(y + dy) * 640 + x + dx], c, "block at ({x}, {y})");
+                }
+            }
+        }
+        assert_eq!(out[240 * 640 + 320], Color32::WHITE);
+        assert_ne!(out[20 * 640 + 20], Color32::WHITE);
     }
 
     #[test]

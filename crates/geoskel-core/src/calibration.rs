@@ -67,6 +67,8 @@ pub struct CalibrationConfig {
     /// exceeds the measured height by `regrow_ratio`. Two probes in a row taller
     /// by that ratio and the person is measured again: a crouched or seated start
     /// that stands up without the fit failing. Seconds; 0 probes every frame.
+    /// After a sweep that found the person no taller (an arm raised overhead),
+    /// the next sweep waits until the extent has grown by 3 cm or 1 s has passed.
     /// Default 0.2.
     pub regrow_probe_s: f32,
 }

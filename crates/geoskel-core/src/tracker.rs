@@ -283,6 +283,10 @@ pub struct Tracker {
     regrown: u64,
     /// Consecutive height probes (`probe_height`) that found the person taller.
     taller_probes: u32,
+    /// The foreground's vertical extent when the last height probe's sweep found
+    /// the person no taller (metres; 0 after a taller one), and the frame it ran.
+    probe_extent: f32,
+    probe_frame: u64,
     /// The next upright start follows a height probe (`probe_height`).
     probe_restart: bool,
     last_implausible: Implausible,
@@ -481,6 +485,8 @@ impl Tracker {
             implausible_frames: 0,
             regrown: 0,
             taller_probes: 0,
+            probe_extent: 0.0,
+            probe_frame: 0,
             probe_restart: false,
             last_implausible: Implausible::None,
             obs_len: 0,
@@ -590,6 +596,8 @@ impl Tracker {
         self.up_len = 0;
         self.measures = None;
         self.weak_since_s = 0.0;
+        self.taller_probes = 0;
+        self.probe_extent = 0.0;
         self.last_stamp = None;
         self.maps.clear_all();
         self.tip_px = [None; 4];
@@ -1651,6 +1659,9 @@ impl Tracker {
     /// person is measured again (lost for this frame; the next upright frame starts
     /// anew). Runs after the fit: the sweep reuses this frame's extremity buffers.
     fn probe_height(&mut self, out: &mut Pose) {
+        /// See `probe_extent`: metres, and seconds.
+        const PROBE_GROWTH_M: f32 = 0.03;
+        const PROBE_REPEAT_S: f64 = 1.0;
         let cc = &self.config.calibration;
         let (Some(m), Some(center)) = (self.measures, out.landmarks[Landmark::Center as usize])
         else {
@@ -1663,8 +1674,21 @@ impl Tracker {
         // Cheap test first: the foreground's vertical extent must exceed the
         // measured height by the ratio (a taller person upright does).
         let need = (1.0 + cc.regrow_ratio) * m.height_m * cc.tpose_extent_fraction;
-        if !(self.fg_vertical_extent() > need) {
+        let extent = self.fg_vertical_extent();
+        if !(extent > need) {
             self.taller_probes = 0;
+            self.probe_extent = 0.0;
+            return;
+        }
+        // The sweep (about 1 ms on a ToF frame) again only where the extent grew by
+        // PROBE_GROWTH_M since it last found the person no taller, or
+        // PROBE_REPEAT_S later: an arm raised overhead keeps the extent up without
+        // the person being taller, and was swept every probe.
+        let repeat = (PROBE_REPEAT_S * self.camera.fps).round() as u64;
+        if self.probe_extent > 0.0
+            && extent <= self.probe_extent + PROBE_GROWTH_M
+            && self.frame < self.probe_frame + repeat
+        {
             return;
         }
         let height = self
@@ -1673,8 +1697,11 @@ impl Tracker {
             .map(|o| o.height_m);
         if height.is_some_and(|h| h > need) {
             self.taller_probes += 1;
+            self.probe_extent = 0.0;
         } else {
             self.taller_probes = 0;
+            self.probe_extent = extent;
+            self.probe_frame = self.frame;
         }
         if self.taller_probes >= 2 {
             self.taller_probes = 0;

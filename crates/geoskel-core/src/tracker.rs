@@ -524,6 +524,7 @@ impl Tracker {
     }
 
     /// The camera it was made for.
+    #[allow(clippy::misnamed_getters)] // the camera it was made for, not the block image's
     pub fn camera(&self) -> &Intrinsics {
         &self.input_camera
     }

@@ -48,7 +48,7 @@ fn a_vga_frame_is_tracked_on_blocks_as_well_as_on_every_pixel() {
             on_blocks.eval.tracked_fraction(),
             every.eval.tracked_fraction()
         );
-        // Measured: 23.8 against 29.6 mm (wave, 1.75 m) and 35.8 against 38.5 mm
+        // Measured: 24.9 against 29.6 mm (wave, 1.75 m) and 36.1 against 38.5 mm
         // (kick, 1.95 m).
         assert!(
             eb <= ef + 3.0 && eb < 45.0,
@@ -114,4 +114,21 @@ fn input_is_checked_at_the_cameras_own_size() {
         }) => {}
         other => panic!("expected a background length error, got {:?}", other.err()),
     }
+}
+
+#[test]
+fn on_blocks_the_flow_stage_still_finds_a_hand_in_front_of_the_body() {
+    // Measured: both hands in 136 of the 136 occluded frames, as on every pixel.
+    let scene = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::HandFront);
+    let frames = geoskel_tests::render_all(&scene, scene.default_frames());
+    let r = geoskel_tests::track_frames(&scene, &frames, blocks());
+    let o = &r.eval.occlusion;
+    assert!(r.flow_frames > 0, "the flow never ran");
+    assert!(o.frames > 100, "only {} occluded frames", o.frames);
+    assert!(
+        o.both_hands_rate() >= 0.95,
+        "both hands in {} of {} occluded frames",
+        o.both_hands,
+        o.frames
+    );
 }

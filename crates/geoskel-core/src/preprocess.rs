@@ -16,7 +16,8 @@ pub enum MedianKernel {
     K5,
     /// 5×5 for images wider than [`AUTO_K5_MIN_WIDTH`] pixels (Kinect-class), 3×3
     /// below (time of flight), so that the window spans a few centimetres on the body
-    /// either way and does not erode the thin limbs of low-resolution images.
+    /// either way and does not erode the thin limbs of low-resolution images; none
+    /// on an image of blocks (`max_width`), whose depth is a rank filter already.
     Auto,
 }
 
@@ -72,8 +73,8 @@ pub struct PreprocessConfig {
     /// camera's frame as 320×240, the resolution the Kinect SDK tracks at, on a
     /// quarter of the nodes (about 4× faster). 0 tracks every frame at its own
     /// resolution. Default 0 (measured on the synthetic Kinect-class suite, 400
-    /// against 0: joint error without occlusion 29.5 against 31.3 mm, but both
-    /// hands found in 86.4% of the occluded frames against 98.6%, crossed forearms
+    /// against 0: joint error without occlusion 30.2 against 31.3 mm, but both
+    /// hands found in 91.0% of the occluded frames against 98.6%, crossed forearms
     /// losing most: README).
     pub max_width: u32,
 }

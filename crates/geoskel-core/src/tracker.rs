@@ -450,8 +450,16 @@ impl Tracker {
         let (w, h) = (camera.width as usize, camera.height as usize);
         let n = w * h;
         let proj = camera.projection();
+        // On blocks, `Auto` filters nothing: a block's depth (the second nearest of
+        // four) is a rank filter already, and a 3×3 median of blocks spans 6×6
+        // pixels (measured: both hands in the synthetic Kinect-class occluded
+        // frames 86.4% with it, 91.0% without).
+        let mut pre_config = config.preprocess.clone();
+        if side > 1 && pre_config.median == crate::preprocess::MedianKernel::Auto {
+            pre_config.median = crate::preprocess::MedianKernel::Off;
+        }
         let pre = Preprocess::new(
-            config.preprocess.clone(),
+            pre_config,
             w,
             h,
             camera.depth_unit_m as f32,

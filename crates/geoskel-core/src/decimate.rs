@@ -202,7 +202,7 @@ impl Halver {
             gray16,
             ..
         } = self;
-        let d = halve_levels(sizes, dbuf, depth, halve_depth_1);
+        let d = halve_levels(sizes, dbuf, depth, halve_depth);
         let i = match intensity {
             None => None,
             Some(Intensity::Gray8(v)) => Some(Intensity::Gray8(halve_levels(
@@ -231,10 +231,6 @@ impl Halver {
     pub fn side(&self) -> usize {
         self.side
     }
-}
-
-fn halve_depth_1(src: &[u16], w: usize, h: usize, out: &mut [u16]) {
-    halve_depth(src, w, h, out)
 }
 
 /// `src` (of size `sizes[0]`) halved level by level into `bufs` with `halve`; the

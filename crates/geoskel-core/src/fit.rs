@@ -65,6 +65,13 @@ pub struct FitConfig {
     /// A target left farther than this from its fitted joint is dropped and the fit
     /// run again (at most two per frame), metres. 0 keeps every target. Default 0.15.
     pub reject_residual_m: f32,
+    /// The pelvis (the hip joints' midpoint) lies this far behind the visible
+    /// surface at the centre point (the foreground point nearest the centroid),
+    /// along its viewing ray, fraction of height (0.057 H: 100 mm for the synthetic
+    /// average body).
+    pub pelvis_depth: f32,
+    /// Weight of that depth, per m² (a target costs 1 per m²); 0 turns it off.
+    pub pelvis_depth_weight: f32,
 }
 
 impl Default for FitConfig {
@@ -84,6 +91,8 @@ impl Default for FitConfig {
             unobserved_relax_per_s: 2.0,
             unobserved_hang_weight: 0.1,
             reject_residual_m: 0.15,
+            pelvis_depth: 0.057,
+            pelvis_depth_weight: 1.0,
         }
     }
 }

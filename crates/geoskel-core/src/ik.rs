@@ -70,7 +70,9 @@ pub struct IkReport {
 
 /// An observed facing: the line from joint `a` to joint `b` (the shoulders, say)
 /// should lie in the plane normal to `normal` (the torso's surface normal measured
-/// on the depth image), with `weight` per m² of `normal · (p_b − p_a)`.
+/// on the depth image), with `weight` per m² of `normal · (p_b − p_a) − offset`.
+/// With `a == b` it is a plane for one joint: `normal · p_a = offset` (the pelvis at
+/// a depth behind the visible surface, say).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Facing {
     /// First joint.
@@ -81,10 +83,12 @@ pub struct Facing {
     pub normal: [f64; 3],
     /// Weight.
     pub weight: f64,
+    /// Wanted value of the projection, metres (0 for a facing).
+    pub offset: f64,
 }
 
 /// At most this many facing constraints per fit.
-pub const MAX_FACINGS: usize = 2;
+pub const MAX_FACINGS: usize = 3;
 
 /// The solver: the model and every buffer the fit needs.
 pub struct IkSolver {
@@ -167,11 +171,15 @@ impl IkSolver {
         self.facings = facings;
     }
 
-    /// The residual `normal · (p_b − p_a)` of facing `f` at the current kinematics.
+    /// The residual `normal · (p_b − p_a) − offset` of facing `f` at the current
+    /// kinematics (`normal · p_a − offset` for one joint).
     fn facing_residual(&self, f: &Facing) -> f64 {
         let pa = self.kin.pos[self.model.joint_node(f.a)];
+        if f.a == f.b {
+            return (0..3).map(|c| f.normal[c] * pa[c]).sum::<f64>() - f.offset;
+        }
         let pb = self.kin.pos[self.model.joint_node(f.b)];
-        (0..3).map(|c| f.normal[c] * (pb[c] - pa[c])).sum()
+        (0..3).map(|c| f.normal[c] * (pb[c] - pa[c])).sum::<f64>() - f.offset
     }
 
     fn limit_residual(&self, j: usize, q: f64) -> (f64, f64) {
@@ -331,15 +339,25 @@ impl IkSolver {
             let (na, nb) = (self.model.joint_node(f.a), self.model.joint_node(f.b));
             let (pa, pb) = (self.kin.pos[na], self.kin.pos[nb]);
             self.model.point_jacobian(&self.kin, na, pa, &mut self.jac);
-            self.model
-                .point_jacobian(&self.kin, nb, pb, &mut self.jac_b);
             // The residual's gradient row, into the first row of `jac`.
-            for a in 0..d {
-                let mut v = 0.0;
-                for c in 0..3 {
-                    v += f.normal[c] * (self.jac_b[c * d + a] - self.jac[c * d + a]);
+            if f.a == f.b {
+                for a in 0..d {
+                    let mut v = 0.0;
+                    for c in 0..3 {
+                        v += f.normal[c] * self.jac[c * d + a];
+                    }
+                    self.jac[a] = v;
                 }
-                self.jac[a] = v;
+            } else {
+                self.model
+                    .point_jacobian(&self.kin, nb, pb, &mut self.jac_b);
+                for a in 0..d {
+                    let mut v = 0.0;
+                    for c in 0..3 {
+                        v += f.normal[c] * (self.jac_b[c * d + a] - self.jac[c * d + a]);
+                    }
+                    self.jac[a] = v;
+                }
             }
             accumulate_row(
                 &self.jac[..d],
@@ -535,12 +553,21 @@ mod tests {
                     b: RIGHT_SHOULDER,
                     normal: n,
                     weight: 1.5,
+                    offset: 0.0,
                 }),
                 Some(Facing {
                     a: LEFT_HIP,
                     b: RIGHT_HIP,
                     normal: [0.0, 0.0, -1.0],
                     weight: 0.7,
+                    offset: 0.0,
+                }),
+                Some(Facing {
+                    a: PELVIS,
+                    b: PELVIS,
+                    normal: [0.1, -0.2, 0.97],
+                    weight: 2.0,
+                    offset: 2.4,
                 }),
             ]);
             let w = [1.0; 16];
@@ -569,7 +596,9 @@ mod tests {
                     b: RIGHT_SHOULDER,
                     normal: n,
                     weight: 100.0,
+                    offset: 0.0,
                 }),
+                None,
                 None,
             ]);
             s.solve(&t, &w, &q, &mut q2);

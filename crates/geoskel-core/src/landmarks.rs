@@ -1255,7 +1255,7 @@ mod tests {
     fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
-        let fields: [(&str, Set); 5] = [
+        let fields: [(&str, Set); 7] = [
             ("calibration.regrow_probe_s", |c, v| {
                 c.calibration.regrow_probe_s = v
             }),
@@ -1268,6 +1268,10 @@ mod tests {
             ("landmarks.hand_lock_m", |c, v| c.landmarks.hand_lock_m = v),
             ("fit.unobserved_hang_weight", |c, v| {
                 c.fit.unobserved_hang_weight = v
+            }),
+            ("fit.pelvis_depth", |c, v| c.fit.pelvis_depth = v),
+            ("fit.pelvis_depth_weight", |c, v| {
+                c.fit.pelvis_depth_weight = v
             }),
         ];
         for (name, set) in fields {

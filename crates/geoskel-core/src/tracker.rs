@@ -176,6 +176,14 @@ impl Default for StateConfig {
     }
 }
 
+/// The unit viewing ray through `p`.
+fn ray3(p: [f32; 3]) -> [f64; 3] {
+    let n = ((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) as f64)
+        .sqrt()
+        .max(1e-9);
+    [p[0] as f64 / n, p[1] as f64 / n, p[2] as f64 / n]
+}
+
 /// Why a fitted pose was judged no person facing the camera (see
 /// [`StateConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -1843,6 +1851,17 @@ impl Tracker {
         }
     }
 
+    /// How upright the person stands, for the pelvis's depth behind the centre
+    /// point: 1 while the foreground's vertical extent is at least 0.9 of the
+    /// person's standing extent, 0 at 0.8 and below (seated, crouched or bent over:
+    /// the centre point lies on the lap or the back, not on the belly in front of
+    /// the pelvis), linear between.
+    fn standing_tall(&self, height_m: f32) -> f64 {
+        let full = height_m * self.config.calibration.tpose_extent_fraction;
+        let r = self.fg_vertical_extent() / full.max(1e-6);
+        ((r - 0.8) / 0.1).clamp(0.0, 1.0) as f64
+    }
+
     /// Fits the skeleton to this frame's landmarks (warm start and prior: the previous
     /// fit; on the first frame, the T-pose at the centre).
     fn fit_skeleton(&mut self, out: &mut Pose) {
@@ -1850,30 +1869,63 @@ impl Tracker {
         let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks, &self.shins);
         let mut weights = [1.0f64; 16];
         let fw = self.config.fit.facing_weight as f64;
-        let facings = match (out.landmarks[Landmark::Center as usize], fw > 0.0) {
-            (Some(c), true) => {
-                let n = crate::landmarks::torso_normals(
-                    &self.fg,
-                    &self.map,
-                    c,
-                    self.config.fit.facing_torso_dist * m.height_m,
-                    50,
-                );
+        let pw = self.config.fit.pelvis_depth_weight as f64;
+        let normals = match (
+            out.landmarks[Landmark::Center as usize],
+            fw > 0.0 || pw > 0.0,
+        ) {
+            (Some(c), true) => crate::landmarks::torso_normals(
+                &self.fg,
+                &self.map,
+                c,
+                self.config.fit.facing_torso_dist * m.height_m,
+                50,
+            ),
+            _ => [None; 2],
+        };
+        let mut facings = match (out.landmarks[Landmark::Center as usize], fw > 0.0) {
+            (Some(_), true) => {
+                let n = normals;
                 let f = |a, b, n: Option<[f32; 3]>| {
                     n.map(|n| crate::ik::Facing {
                         a,
                         b,
                         normal: n.map(f64::from),
                         weight: fw,
+                        offset: 0.0,
                     })
                 };
                 [
                     f(joint::LEFT_SHOULDER, joint::RIGHT_SHOULDER, n[0]),
                     f(joint::LEFT_HIP, joint::RIGHT_HIP, n[1]),
+                    None,
                 ]
             }
-            _ => [None; 2],
+            _ => [None; crate::ik::MAX_FACINGS],
         };
+        // The pelvis at its depth behind the visible surface at the centre point,
+        // along that point's viewing ray, where the surface below the centre faces
+        // the camera (standing: the belly; not the lap of a seated person, nor the
+        // back of one bent over).
+        if let (Some(c), Some(nb), true) = (
+            out.landmarks[Landmark::Center as usize],
+            normals[1],
+            pw > 0.0,
+        ) {
+            let r = ray3(c);
+            let cos = (0..3).map(|i| r[i] * nb[i] as f64).sum::<f64>().abs();
+            let (c35, c55) = (35f64.to_radians().cos(), 55f64.to_radians().cos());
+            let pw =
+                pw * ((cos - c55) / (c35 - c55)).clamp(0.0, 1.0) * self.standing_tall(m.height_m);
+            let depth = (self.config.fit.pelvis_depth * m.height_m) as f64;
+            facings[2] = Some(crate::ik::Facing {
+                a: joint::PELVIS,
+                b: joint::PELVIS,
+                normal: r,
+                weight: pw,
+                offset: (0..3).map(|i| r[i] * c[i] as f64).sum::<f64>() + depth,
+            });
+        }
         self.ik.set_facings(facings);
         if !self.fit_ready {
             self.q.fill(0.0);
@@ -2107,6 +2159,8 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
     non_neg("fit.unobserved_hang_weight", c.fit.unobserved_hang_weight)?;
+    non_neg("fit.pelvis_depth", c.fit.pelvis_depth)?;
+    non_neg("fit.pelvis_depth_weight", c.fit.pelvis_depth_weight)?;
     non_neg(
         "landmarks.hand_front_of_other_shoulder_m",
         c.landmarks.hand_front_of_other_shoulder_m,

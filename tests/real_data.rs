@@ -183,8 +183,9 @@ fn recording_error(name: &str, config: TrackerConfig) -> (usize, usize, f64, u64
 /// `calibration.regrow_ratio`, the person is measured again instead of resumed.
 #[test]
 fn a_person_measured_seated_is_measured_again_standing() {
-    // Measured: a24_s1 119.0 mm, 98.0% tracked (251.3 mm, 86.0% without);
-    // a24_s5 124.7 mm, 96.2% (221.3 mm, 84.6%).
+    // Measured (session 19, with the pelvis depth and the hand lock): a24_s1
+    // 98.8 mm, 98.0% tracked (275 mm, 84% without); a24_s5 126.6 mm, 96.2% (236 mm,
+    // 87%). Session 17: 119.0 / 124.7 mm.
     for name in ["a24_s1_t1", "a24_s5_t2"] {
         let (frames, tracked, with, regrown) = recording_error(name, TrackerConfig::default());
         let mut off = TrackerConfig::default();
@@ -209,4 +210,53 @@ fn a_person_measured_seated_is_measured_again_standing() {
             1000.0 * without
         );
     }
+}
+
+/// UTD-MHAD's "swipe left": the right hand sweeps across the body to the person's
+/// left. Its region then joins the body left of the midline and pays the side
+/// penalty; without the hand lock (`landmarks.hand_lock_m`) the left hand's label
+/// took it (the left hand, unseen at the hip, had no region of its own) and the fit
+/// raised the left arm. Counted: hand labels within 0.15 m of the *other* hand of
+/// the SDK's skeleton and more than 0.25 m from their own. Measured: 0 with the
+/// lock, 7 without (of about 25 labels).
+#[test]
+fn a_hand_swept_across_the_body_keeps_its_label() {
+    use geoskel_core::io::GroundTruthReader;
+    let swapped = |config: TrackerConfig| {
+        let dir = data_dir().join("utd_mhad").join("a1_s1_t1");
+        let rec = Recording::open(&dir).unwrap();
+        let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
+        let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
+        let (mut frame, mut pose) = (Frame::default(), Pose::default());
+        let d = |a: [f32; 3], b: [f32; 3]| {
+            (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f32>().sqrt()
+        };
+        let mut n = 0;
+        for i in 0..rec.len() {
+            rec.read_frame(i, &mut frame).unwrap();
+            tracker
+                .track(&frame.depth, None, frame.stamp_ns, &mut pose)
+                .unwrap();
+            let Some(t) = gt.for_frame(i as u64).unwrap().and_then(|e| e.joints) else {
+                continue;
+            };
+            use geoskel_core::pose::joint;
+            for (l, own, other) in [
+                (Landmark::LeftHand, joint::LEFT_HAND, joint::RIGHT_HAND),
+                (Landmark::RightHand, joint::RIGHT_HAND, joint::LEFT_HAND),
+            ] {
+                if let Some(p) = pose.landmarks[l as usize] {
+                    n += (d(p, t[other]) < 0.15 && d(p, t[own]) > 0.25) as usize;
+                }
+            }
+        }
+        n
+    };
+    let on = TrackerConfig::default();
+    assert!(on.landmarks.hand_lock_m > 0.0);
+    let mut off = on.clone();
+    off.landmarks.hand_lock_m = 0.0;
+    let (a, b) = (swapped(on), swapped(off));
+    println!("a1_s1_t1: {a} swapped hand labels with the hand lock, {b} without");
+    assert!(a <= 1 && b >= a + 4, "{a} with the lock, {b} without");
 }

@@ -32,10 +32,14 @@ pub struct FitConfig {
     pub toe_to_ankle_back: f32,
     /// Where the leg's cross-section this far up from the foot's tip (along the
     /// geodesic path) is known, the ankle's depth is taken from it: that section's
-    /// centroid plus `knee_depth`, or the tip's depth where that is farther (a foot
-    /// whose toes the sensor or the background removal lost ends at the ankle, one
-    /// pointing at the camera in front of it), instead of `toe_to_ankle_back`
-    /// (0.16 H; 0 = always `toe_to_ankle_back`; measured: 0.08 H loses 8 mm on the synthetic Kinect step_sideways, 0.16 H gains 1.5 mm there and 1 mm on the real recordings).
+    /// centroid plus `knee_depth`, instead of `toe_to_ankle_back` (0.16 H; 0 =
+    /// always `toe_to_ankle_back`; measured: 0.08 H loses 8 mm on the synthetic
+    /// Kinect step_sideways, 0.16 H gains 1.5 mm there and 1 mm on the real
+    /// recordings). Until session 19 the tip's depth was taken where it was farther
+    /// (for a foot whose toes were lost); on the real recordings such a tip lies on
+    /// the floor behind the shoe, and dropping that rule took the feet from 153 /
+    /// 127 to 143 / 122 mm (all joints 109.6 → 108.5 mm); no synthetic sequence
+    /// changed.
     pub ankle_section_up: f32,
     /// Weight of the torso's facing measured on the depth image (the surface normal
     /// of the points within `facing_torso_dist` of the centre, geodesically, above
@@ -187,7 +191,7 @@ pub fn targets(
         }
         if let Some(p) = g(foot) {
             let z = match (shins[side], on && config.ankle_section_up > 0.0) {
-                (Some(s), true) => (s[2] as f64 + k(config.knee_depth)).max(p[2] as f64),
+                (Some(s), true) => s[2] as f64 + k(config.knee_depth),
                 _ => p[2] as f64 + k(config.toe_to_ankle_back),
             };
             t[jf] = Some([p[0] as f64, p[1] as f64 - k(config.toe_to_ankle_up), z]);

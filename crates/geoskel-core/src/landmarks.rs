@@ -79,16 +79,20 @@ pub struct LandmarkConfig {
     /// label's, is that hand's alone; and where it joins the body on the side the
     /// hand is expected on, it pays no side penalty (forearms crossed: a hand past
     /// the midline joins the body on that side, through the other forearm, and the
-    /// penalty gave it to the other hand), metres. 0 turns it off. Default 0; 0.1
-    /// in the time-of-flight settings (`TrackerConfig::for_sensor`). Measured on
-    /// the synthetic occlusion sequences, both hands found in the occluded frames,
-    /// ToF (10 fps) / Kinect-class (30 fps): off 86.0 / 98.6%, 0.05 90.0 / 98.6%,
-    /// 0.06 89.1 / 99.1%, 0.08–0.12 90.0 / 99.1%. Without the same-side condition a
-    /// wrong label locked onto the other hand stayed there (ToF 1.75 m arms_cross
-    /// 24% at 0.06). Not the default: on the real Kinect recordings (30 fps) it
-    /// moved single recordings by up to 33 mm either way (a10 118.7 → 85.6 mm, a11
-    /// 108.4 → 133.1 mm, the idle left hand of a11 taken by a label) for the same
-    /// total (118.8 → 118.7 mm).
+    /// penalty gave it to the other hand), metres. 0 turns it off. Default 0.15
+    /// (session 19; 0 before); 0.1 in the time-of-flight settings
+    /// (`TrackerConfig::for_sensor`). Measured on the synthetic occlusion sequences,
+    /// both hands found in the occluded frames, ToF (10 fps) / Kinect-class (30
+    /// fps): off 86.0 / 98.6%, 0.05 90.0 / 98.6%, 0.06 89.1 / 99.1%, 0.08–0.12 90.0
+    /// / 99.1%; Kinect-class at 0.15 (with the pelvis depth): 99.1%, joint error
+    /// 43.5 → 43.4 mm. Without the same-side condition a wrong label locked onto the
+    /// other hand stayed there (ToF 1.75 m arms_cross 24% at 0.06). On the real
+    /// Kinect recordings (30 fps, with the pelvis depth) 0 / 0.15 gave 111.4 /
+    /// 109.2 mm (before the pelvis depth 0 / 0.06 / 0.1 / 0.15 / 0.2 / 0.25: 114.4
+    /// / 114.7 / 114.3 / 112.6 / 113.3 / 114.1 mm): a hand swept across the body
+    /// (a1 swipe left, a10 circles) keeps its label past the midline (a10 114.7 →
+    /// 82.2 mm, a1 120.9 → 95.6), but single recordings move both ways (a6 arms
+    /// crossed 132.4 → 143.1, a17 120.8 → 128.2 mm).
     pub hand_lock_m: f32,
     /// See `hand_lock_m`. Default 3 (2 and 4 measured the same at 0.08).
     pub hand_lock_ratio: f32,
@@ -130,7 +134,7 @@ impl Default for LandmarkConfig {
             head_exclusion_m: 0.15,
             hand_min_from_shoulder_m: 0.2,
             hand_front_of_other_shoulder_m: 0.1,
-            hand_lock_m: 0.0,
+            hand_lock_m: 0.15,
             hand_lock_ratio: 3.0,
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,

@@ -159,14 +159,26 @@ fn carried_tips_find_both_fists_of_a_punch() {
 /// the 1.50 m and 1.75 m bodies): the hand behind is cut off its own forearm by the
 /// one in front, and the islands' limb hints join it back to its own arm. Both
 /// hands in at least 95% of the occluded frames with the hints, and at least 20
-/// points fewer without them (the hand joined to the arm in front).
+/// points fewer without them (the hand joined to the arm in front), both without the
+/// hand lock (`landmarks.hand_lock_m`, on by default since session 19), which mends
+/// the same swap at the labelling (with the lock and no hints: 97.9% for the 1.50 m
+/// body); with both, as by default, at least 95% too.
 #[test]
 fn limb_hints_keep_the_hand_behind_crossed_forearms() {
     for body in [BodyShape::SHORT, BodyShape::AVERAGE] {
         let scene = Scene::new(CameraProfile::Kinect, body, Motion::ArmsCross);
         let rendered = geoskel_tests::render_all(&scene, scene.default_frames());
-        let with = geoskel_tests::track_frames(&scene, &rendered, config(true));
-        let mut off = config(true);
+        let both = geoskel_tests::track_frames(&scene, &rendered, config(true));
+        assert!(
+            both.eval.occlusion.both_hands_rate() >= 0.95,
+            "{:.2} m, hints and lock: {:.3}",
+            body.height_m,
+            both.eval.occlusion.both_hands_rate()
+        );
+        let mut hints = config(true);
+        hints.landmarks.hand_lock_m = 0.0;
+        let with = geoskel_tests::track_frames(&scene, &rendered, hints.clone());
+        let mut off = hints;
         off.graph.island_limb_hints = false;
         let without = geoskel_tests::track_frames(&scene, &rendered, off);
         let (a, b) = (

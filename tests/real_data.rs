@@ -228,9 +228,8 @@ fn a_hand_swept_across_the_body_keeps_its_label() {
         let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
         let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
         let (mut frame, mut pose) = (Frame::default(), Pose::default());
-        let d = |a: [f32; 3], b: [f32; 3]| {
-            (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f32>().sqrt()
-        };
+        let d =
+            |a: [f32; 3], b: [f32; 3]| (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f32>().sqrt();
         let mut n = 0;
         for i in 0..rec.len() {
             rec.read_frame(i, &mut frame).unwrap();

@@ -101,7 +101,8 @@ impl Default for FitConfig {
     }
 }
 
-fn ray(p: [f32; 3]) -> [f64; 3] {
+/// The unit viewing ray through `p`.
+pub(crate) fn ray(p: [f32; 3]) -> [f64; 3] {
     let n = ((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) as f64)
         .sqrt()
         .max(1e-9);

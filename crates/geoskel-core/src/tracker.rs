@@ -176,14 +176,6 @@ impl Default for StateConfig {
     }
 }
 
-/// The unit viewing ray through `p`.
-fn ray3(p: [f32; 3]) -> [f64; 3] {
-    let n = ((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) as f64)
-        .sqrt()
-        .max(1e-9);
-    [p[0] as f64 / n, p[1] as f64 / n, p[2] as f64 / n]
-}
-
 /// Why a fitted pose was judged no person facing the camera (see
 /// [`StateConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -1912,7 +1904,7 @@ impl Tracker {
             normals[1],
             pw > 0.0,
         ) {
-            let r = ray3(c);
+            let r = crate::fit::ray(c);
             let cos = (0..3).map(|i| r[i] * nb[i] as f64).sum::<f64>().abs();
             let (c35, c55) = (35f64.to_radians().cos(), 55f64.to_radians().cos());
             let pw =

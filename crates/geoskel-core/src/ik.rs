@@ -174,11 +174,12 @@ impl IkSolver {
     /// The residual `normal · (p_b − p_a) − offset` of facing `f` at the current
     /// kinematics (`normal · p_a − offset` for one joint).
     fn facing_residual(&self, f: &Facing) -> f64 {
-        let pa = self.kin.pos[self.model.joint_node(f.a)];
-        if f.a == f.b {
-            return (0..3).map(|c| f.normal[c] * pa[c]).sum::<f64>() - f.offset;
-        }
         let pb = self.kin.pos[self.model.joint_node(f.b)];
+        let pa = if f.a == f.b {
+            [0.0; 3]
+        } else {
+            self.kin.pos[self.model.joint_node(f.a)]
+        };
         (0..3).map(|c| f.normal[c] * (pb[c] - pa[c])).sum::<f64>() - f.offset
     }
 
@@ -338,26 +339,21 @@ impl IkSolver {
             let r = self.facing_residual(&f);
             let (na, nb) = (self.model.joint_node(f.a), self.model.joint_node(f.b));
             let (pa, pb) = (self.kin.pos[na], self.kin.pos[nb]);
-            self.model.point_jacobian(&self.kin, na, pa, &mut self.jac);
+            // For one joint (`a == b`), `p_a` is the origin.
+            let one = f.a == f.b;
+            self.model
+                .point_jacobian(&self.kin, nb, pb, &mut self.jac_b);
+            if !one {
+                self.model.point_jacobian(&self.kin, na, pa, &mut self.jac);
+            }
             // The residual's gradient row, into the first row of `jac`.
-            if f.a == f.b {
-                for a in 0..d {
-                    let mut v = 0.0;
-                    for c in 0..3 {
-                        v += f.normal[c] * self.jac[c * d + a];
-                    }
-                    self.jac[a] = v;
+            for a in 0..d {
+                let mut v = 0.0;
+                for c in 0..3 {
+                    let ja = if one { 0.0 } else { self.jac[c * d + a] };
+                    v += f.normal[c] * (self.jac_b[c * d + a] - ja);
                 }
-            } else {
-                self.model
-                    .point_jacobian(&self.kin, nb, pb, &mut self.jac_b);
-                for a in 0..d {
-                    let mut v = 0.0;
-                    for c in 0..3 {
-                        v += f.normal[c] * (self.jac_b[c * d + a] - self.jac[c * d + a]);
-                    }
-                    self.jac[a] = v;
-                }
+                self.jac[a] = v;
             }
             accumulate_row(
                 &self.jac[..d],

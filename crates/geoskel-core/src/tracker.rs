@@ -1875,26 +1875,20 @@ impl Tracker {
             ),
             _ => [None; 2],
         };
-        let mut facings = match (out.landmarks[Landmark::Center as usize], fw > 0.0) {
-            (Some(_), true) => {
-                let n = normals;
-                let f = |a, b, n: Option<[f32; 3]>| {
-                    n.map(|n| crate::ik::Facing {
-                        a,
-                        b,
-                        normal: n.map(f64::from),
-                        weight: fw,
-                        offset: 0.0,
-                    })
-                };
-                [
-                    f(joint::LEFT_SHOULDER, joint::RIGHT_SHOULDER, n[0]),
-                    f(joint::LEFT_HIP, joint::RIGHT_HIP, n[1]),
-                    None,
-                ]
-            }
-            _ => [None; crate::ik::MAX_FACINGS],
-        };
+        let mut facings = [None; crate::ik::MAX_FACINGS];
+        if fw > 0.0 {
+            let f = |a, b, n: Option<[f32; 3]>| {
+                n.map(|n| crate::ik::Facing {
+                    a,
+                    b,
+                    normal: n.map(f64::from),
+                    weight: fw,
+                    offset: 0.0,
+                })
+            };
+            facings[0] = f(joint::LEFT_SHOULDER, joint::RIGHT_SHOULDER, normals[0]);
+            facings[1] = f(joint::LEFT_HIP, joint::RIGHT_HIP, normals[1]);
+        }
         // The pelvis at its depth behind the visible surface at the centre point,
         // along that point's viewing ray, where the surface below the centre faces
         // the camera (standing: the belly; not the lap of a seated person, nor the
@@ -1907,10 +1901,13 @@ impl Tracker {
             let r = crate::fit::ray(c);
             let cos = (0..3).map(|i| r[i] * nb[i] as f64).sum::<f64>().abs();
             let (c35, c55) = (35f64.to_radians().cos(), 55f64.to_radians().cos());
-            let pw =
-                pw * ((cos - c55) / (c35 - c55)).clamp(0.0, 1.0) * self.standing_tall(m.height_m);
+            let mut pw = pw * ((cos - c55) / (c35 - c55)).clamp(0.0, 1.0);
+            // (The extent's scan of the person's box only where it can matter.)
+            if pw > 0.0 {
+                pw *= self.standing_tall(m.height_m);
+            }
             let depth = (self.config.fit.pelvis_depth * m.height_m) as f64;
-            facings[2] = Some(crate::ik::Facing {
+            facings[2] = (pw > 0.0).then(|| crate::ik::Facing {
                 a: joint::PELVIS,
                 b: joint::PELVIS,
                 normal: r,

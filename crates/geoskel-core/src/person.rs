@@ -451,6 +451,13 @@ mod tests {
             }
         );
         assert!((fg.centroid[2] - (2.0 * 444.0 + 1.5 * 36.0) / 480.0).abs() < 1e-4);
+        // The vertical range of the points kept.
+        let ys = (0..w * fg.height)
+            .filter(|&i| fg.is_fg(i))
+            .map(|i| fg.points[i][1]);
+        let lo = ys.clone().fold(f32::INFINITY, f32::min);
+        let hi = ys.fold(f32::NEG_INFINITY, f32::max);
+        assert_eq!(fg.y_range_m, [lo, hi]);
         // Aimed at the left block (where a tracked person was), it is chosen.
         let (mut fg2, _) = frame();
         sel.run(&config, &proj, Some([6.0, 20.0]), &mut fg2);

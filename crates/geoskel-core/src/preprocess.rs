@@ -182,6 +182,10 @@ pub struct Foreground {
     pub centroid: [f32; 3],
     /// Largest foreground depth, metres (zero when there is none).
     pub max_depth_m: f32,
+    /// Lowest and highest camera-frame y of the foreground points, metres (zeros
+    /// when there are none): the foreground's vertical extent, kept as the pixels
+    /// are found instead of another scan of the box.
+    pub y_range_m: [f32; 2],
     /// Previous frame's cleared region, so that stale values never survive.
     dirty: Roi,
     /// One bit per pixel of the raw (unfiltered) foreground, rows of
@@ -205,6 +209,7 @@ impl Foreground {
             count: 0,
             centroid: [0.0; 3],
             max_depth_m: 0.0,
+            y_range_m: [0.0; 2],
             dirty: Roi::default(),
             raw_bits: vec![0; width.div_ceil(64) * height],
             near_bits: vec![0; width.div_ceil(64)],
@@ -1203,6 +1208,7 @@ impl Preprocess {
         out.count = 0;
         out.centroid = [0.0; 3];
         out.max_depth_m = 0.0;
+        out.y_range_m = [0.0; 2];
         if raw.x0 == usize::MAX {
             out.dirty = Roi::default();
             return;
@@ -1274,6 +1280,8 @@ pub(crate) struct Stats {
     sum: [f64; 3],
     count: usize,
     zmax: f32,
+    ylo: f32,
+    yhi: f32,
 }
 
 impl Stats {
@@ -1288,6 +1296,8 @@ impl Stats {
             sum: [0.0; 3],
             count: 0,
             zmax: 0.0,
+            ylo: f32::INFINITY,
+            yhi: f32::NEG_INFINITY,
         }
     }
 
@@ -1298,25 +1308,30 @@ impl Stats {
         self.sum[2] += p[2] as f64;
         self.count += 1;
         self.zmax = self.zmax.max(p[2]);
+        self.ylo = self.ylo.min(p[1]);
+        self.yhi = self.yhi.max(p[1]);
         self.roi.x0 = self.roi.x0.min(x);
         self.roi.x1 = self.roi.x1.max(x + 1);
         self.roi.y0 = self.roi.y0.min(y);
         self.roi.y1 = self.roi.y1.max(y + 1);
     }
 
-    /// Sets `fg`'s box, count and centroid (empty ones without pixels).
+    /// Sets `fg`'s box, count, centroid, depth and height ranges (empty ones
+    /// without pixels).
     pub(crate) fn store(self, fg: &mut Foreground) {
         if self.count == 0 {
             fg.roi = Roi::default();
             fg.count = 0;
             fg.centroid = [0.0; 3];
             fg.max_depth_m = 0.0;
+            fg.y_range_m = [0.0; 2];
             return;
         }
         let n = self.count as f64;
         fg.roi = self.roi;
         fg.count = self.count;
         fg.max_depth_m = self.zmax;
+        fg.y_range_m = [self.ylo, self.yhi];
         fg.centroid = self.sum.map(|v| (v / n) as f32);
     }
 }
@@ -1380,6 +1395,43 @@ mod tests {
     }
 
     proptest! {
+        /// The box, count, centroid, deepest depth and vertical range kept while
+        /// the pixels are found equal a scan of the foreground found (twice: the
+        /// second frame's stale pixels cleared).
+        #[test]
+        fn the_foreground_summary_matches_a_scan(w in 4usize..40, h in 4usize..30,
+                                                  seed in any::<u64>(), holes in 1u64..6) {
+            let k = crate::camera::Intrinsics { width: w as u32, height: h as u32, fx: 30.0,
+                fy: 30.0, cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001,
+                fps: 30.0 };
+            let pre = Preprocess::new(PreprocessConfig::default(), w, h, 0.001, k.projection(), None);
+            let mut fg = Foreground::new(w, h);
+            let mut s = seed | 1;
+            for _ in 0..2 {
+                let depth: Vec<u16> = (0..w * h).map(|_| {
+                    s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                    if s % (holes + 1) == 0 { 0 } else { 1500 + (s >> 40) as u16 % 900 }
+                }).collect();
+                pre.run(&depth, &mut fg);
+                let fgs: Vec<usize> = (0..w * h).filter(|&i| fg.is_fg(i)).collect();
+                prop_assert_eq!(fg.count, fgs.len());
+                if fgs.is_empty() {
+                    prop_assert_eq!(fg.y_range_m, [0.0, 0.0]);
+                    continue;
+                }
+                let ys = fgs.iter().map(|&i| fg.points[i][1]);
+                let lo = ys.clone().fold(f32::INFINITY, f32::min);
+                let hi = ys.fold(f32::NEG_INFINITY, f32::max);
+                prop_assert_eq!(fg.y_range_m, [lo, hi]);
+                let zmax = fgs.iter().map(|&i| fg.depth_m[i]).fold(0.0, f32::max);
+                prop_assert_eq!(fg.max_depth_m, zmax);
+                let x0 = fgs.iter().map(|&i| i % w).min().unwrap();
+                let x1 = fgs.iter().map(|&i| i % w + 1).max().unwrap();
+                prop_assert_eq!((fg.roi.x0, fg.roi.x1, fg.roi.y0, fg.roi.y1),
+                                (x0, x1, fgs[0] / w, fgs[fgs.len() - 1] / w + 1));
+            }
+        }
+
         #[test]
         fn foreground_words_match_the_plain_test(
             w in 2usize..300, seed in any::<u64>(), lowest in 0u16..3000,

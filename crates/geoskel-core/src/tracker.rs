@@ -1729,20 +1729,11 @@ impl Tracker {
         }
     }
 
-    /// Top to bottom of the foreground's points along the camera's y axis, metres.
+    /// Top to bottom of the foreground's points along the camera's y axis, metres
+    /// (kept by the preprocessing and the person selection as they find the
+    /// pixels).
     fn fg_vertical_extent(&self) -> f32 {
-        let fg = &self.fg;
-        let roi = fg.roi;
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for y in roi.y0..roi.y1 {
-            for i in y * fg.width + roi.x0..y * fg.width + roi.x1 {
-                if fg.is_fg(i) {
-                    let v = fg.points[i][1];
-                    lo = lo.min(v);
-                    hi = hi.max(v);
-                }
-            }
-        }
+        let [lo, hi] = self.fg.y_range_m;
         (hi - lo).max(0.0)
     }
 

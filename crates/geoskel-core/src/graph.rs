@@ -342,7 +342,8 @@ impl RowScratch {
 /// Builds the graph of Eq. 1 over the foreground in one pass over its region.
 ///
 /// Every foreground pixel gets all eight weights (missing edges as [`NO_EDGE`]);
-/// pixels outside the foreground are never read by later stages. Row by row: the
+/// pixels outside the foreground are never read by later stages (those between a
+/// row's first and last foreground pixel may get eight `NO_EDGE`s). Row by row: the
 /// two rows' points copied into coordinate rows, the distances and δ tests toward the
 /// four neighbours right and below as one vectorisable loop each (the other four
 /// are the same edges, from the row before or the pixel to the left), then the
@@ -358,17 +359,67 @@ pub fn build_graph(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mu
         unsafe { build_graph_avx2(config, fg, inv_f, graph) };
         return;
     }
-    build_graph_impl(config, fg, inv_f, graph);
+    build_graph_impl::<false>(config, fg, inv_f, graph);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn build_graph_avx2(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
-    build_graph_impl(config, fg, inv_f, graph);
+    build_graph_impl::<true>(config, fg, inv_f, graph);
 }
 
+/// The eight weights of pixels `x0 + j .. x0 + j + 8` of row `y` from the rows of
+/// direction weights (`rows[k][j + i]`: weight `k` of pixel `j + i`), as one 8×8
+/// transpose, into `out[0..8]`.
+///
+/// # Safety
+/// The processor has AVX2; every `rows[k]` holds 8 values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn transpose8(rows: [&[f32]; 8], out: &mut [[f32; 8]]) {
+    use std::arch::x86_64::*;
+    assert!(out.len() >= 8 && rows.iter().all(|r| r.len() >= 8));
+    // SAFETY: every row holds 8 values and `out` 8 pixels (asserted).
+    unsafe {
+        let r: [__m256; 8] = std::array::from_fn(|k| _mm256_loadu_ps(rows[k].as_ptr()));
+        let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+        let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+        let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+        let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+        let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+        let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+        let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+        let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        let o = out.as_mut_ptr() as *mut f32;
+        _mm256_storeu_ps(o, _mm256_permute2f128_ps::<0x20>(u0, u4));
+        _mm256_storeu_ps(o.add(8), _mm256_permute2f128_ps::<0x20>(u1, u5));
+        _mm256_storeu_ps(o.add(16), _mm256_permute2f128_ps::<0x20>(u2, u6));
+        _mm256_storeu_ps(o.add(24), _mm256_permute2f128_ps::<0x20>(u3, u7));
+        _mm256_storeu_ps(o.add(32), _mm256_permute2f128_ps::<0x31>(u0, u4));
+        _mm256_storeu_ps(o.add(40), _mm256_permute2f128_ps::<0x31>(u1, u5));
+        _mm256_storeu_ps(o.add(48), _mm256_permute2f128_ps::<0x31>(u2, u6));
+        _mm256_storeu_ps(o.add(56), _mm256_permute2f128_ps::<0x31>(u3, u7));
+    }
+}
+
+/// `AVX2`: compiled for AVX2 (the caller checked the processor), the weights
+/// gathered eight pixels at a time by [`transpose8`].
 #[inline(always)]
-fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &mut Graph) {
+fn build_graph_impl<const AVX2: bool>(
+    config: &GraphConfig,
+    fg: &Foreground,
+    inv_f: f32,
+    graph: &mut Graph,
+) {
     let w = fg.width;
     let roi = graph.start(fg);
     if roi.is_empty() {
@@ -458,14 +509,42 @@ fn build_graph_impl(config: &GraphConfig, fg: &Foreground, inv_f: f32, graph: &m
                     hi = hi.max(if has { bits } else { 0 });
                 }
             }
+            // The run's first pixel has no edge to the left (the entry left of
+            // the run is stale: set it, so that the block gather reads no edge).
+            fw[0][a] = NO_EDGE;
             let zrow = &xyz[0][2];
             let (fr, fdl, fd, fdr) = (&fw[0], &fw[1], &fw[2], &fw[3]);
             let (uul, uu, uur) = (&up[2], &up[1], &up[0]);
-            for j in a..b {
+            let mut from = a;
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // Eight pixels at a time, the run's off-foreground pixels too: all
+                // their weights are NO_EDGE (each edge needs both ends' depths).
+                let row = &mut weights[y * w + x0..y * w + x0 + b];
+                while from + 8 <= b {
+                    let j = from;
+                    let src = [
+                        &uul[j..j + 8],
+                        &uu[j + 1..j + 9],
+                        &uur[j + 2..j + 10],
+                        &fr[j..j + 8],
+                        &fr[j + 1..j + 9],
+                        &fdl[j + 1..j + 9],
+                        &fd[j + 1..j + 9],
+                        &fdr[j + 1..j + 9],
+                    ];
+                    // SAFETY: this code is compiled for AVX2 only when the caller
+                    // checked the processor (`build_graph_avx2`); the slices hold
+                    // 8 values each and `row[j..]` at least 8 pixels (j + 8 <= b).
+                    unsafe { transpose8(src, &mut row[j..j + 8]) };
+                    from += 8;
+                }
+            }
+            for j in from..b {
                 if !(zrow[j + 1] > 0.0) {
                     continue;
                 }
-                let left = if j > a { fr[j] } else { NO_EDGE };
+                let left = fr[j];
                 // Up-left is the down-right edge of the pixel above-left, etc.
                 let wts = [
                     uul[j],
@@ -544,6 +623,39 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        /// The fast build equals the plain one on frames wide enough for several
+        /// blocks of eight pixels a row, two frames in a row into the same graph
+        /// (the second must not see the first's weights).
+        #[test]
+        fn fast_build_matches_the_plain_one(seed in any::<u64>(), w in 4usize..120,
+                                            h in 4usize..40, holes in 1u64..8) {
+            let k = Intrinsics { width: w as u32, height: h as u32, fx: 60.0, fy: 60.0,
+                cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0 };
+            let cfg = PreprocessConfig { median: crate::preprocess::MedianKernel::Off, ..Default::default() };
+            let pre = Preprocess::new(cfg, w, h, 0.001, k.projection(), None);
+            let mut fg = Foreground::new(w, h);
+            let (mut g, mut r) = (Graph::new(w, h), Graph::new(w, h));
+            let cfg = GraphConfig::default();
+            let mut s = seed | 1;
+            for _ in 0..2 {
+                let depth: Vec<u16> = (0..w * h).map(|_| {
+                    s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                    if s % (holes + 1) == 0 { 0 } else { 1900 + (s >> 40) as u16 % 120 }
+                }).collect();
+                pre.run(&depth, &mut fg);
+                build_graph(&cfg, &fg, 1.0 / 60.0, &mut g);
+                build_graph_reference(&cfg, &fg, 1.0 / 60.0, &mut r);
+                prop_assert_eq!(r.edges, g.edges);
+                prop_assert_eq!(r.weight_range, g.weight_range);
+                for i in 0..w * h {
+                    if fg.is_fg(i) {
+                        let (a, b) = (r.weights[i].map(f32::to_bits), g.weights[i].map(f32::to_bits));
+                        prop_assert_eq!(a, b, "pixel {}", i);
+                    }
+                }
+            }
+        }
+
         /// The graph equals a brute-force reading of Eq. 1 over all pixel pairs.
         #[test]
         fn graph_matches_brute_force_eq1(seed in any::<u64>(), w in 4usize..24, h in 4usize..20,

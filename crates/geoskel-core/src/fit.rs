@@ -41,6 +41,16 @@ pub struct FitConfig {
     /// 127 to 143 / 122 mm (all joints 109.6 → 108.5 mm); no synthetic sequence
     /// changed.
     pub ankle_section_up: f32,
+    /// Where both the knee's section and that shin section are known and the shank
+    /// between them points down (within 60° of camera +y), the ankle target lies on
+    /// the shank's axis through them, extended down to the ankle's height (the
+    /// tip's, less `toe_to_ankle_up`; at most 0.3 H past the shin section), at
+    /// that axis's depth plus `knee_depth`, instead of below the tip. The tip is the
+    /// foot's farthest point, which on real feet (toes turned out, a heel on the
+    /// floor) lies up to 12 cm beside the ankle and flips between toe and heel
+    /// from frame to frame. Measured (session 21) on the real recordings: feet 143
+    /// / 122 → 121 / 109 mm, all joints 108.5 → 106.3 mm. Default true.
+    pub ankle_on_shank: bool,
     /// Weight of the torso's facing measured on the depth image (the surface normal
     /// of the points within `facing_torso_dist` of the centre, geodesically, above
     /// and below it): the shoulders and the hips are turned into the plane it is
@@ -66,6 +76,16 @@ pub struct FitConfig {
     /// 0.1 (measured on the real recordings: 0.03 / 0.1 / 0.3 / 1 gave 119.2 /
     /// 118.6 / 121.0 / 123.6 mm without the map condition).
     pub unobserved_hang_weight: f32,
+    /// A leg with neither its foot nor its knee observed (the two feet one region,
+    /// one leg behind the other) is given weak targets at its foot and knee as last
+    /// fitted, at this weight: an unseen foot most likely stays planted. The prior
+    /// alone holds the leg's angles, so the leg swung with every turn of the
+    /// pelvis (on the real recordings a still left foot crossed to the right of the
+    /// right one). These targets count in the fit's RMS by their weight and are
+    /// never rejected. 0 turns it off. Default 0.3 (measured, session 21, on the
+    /// real recordings with `ankle_on_shank`: 0.1 / 0.3 / 1 gave 103.3 / 103.2 /
+    /// 103.5 mm against 106.3 without).
+    pub unobserved_foot_weight: f32,
     /// A target left farther than this from its fitted joint is dropped and the fit
     /// run again (at most two per frame), metres. 0 keeps every target. Default 0.15.
     pub reject_residual_m: f32,
@@ -90,10 +110,12 @@ impl Default for FitConfig {
             toe_to_ankle_up: 0.02,
             toe_to_ankle_back: 0.11,
             ankle_section_up: 0.16,
+            ankle_on_shank: true,
             facing_weight: 1.0,
             facing_torso_dist: 0.25,
             unobserved_relax_per_s: 2.0,
             unobserved_hang_weight: 0.1,
+            unobserved_foot_weight: 0.3,
             reject_residual_m: 0.15,
             pelvis_depth: 0.057,
             pelvis_depth_weight: 1.0,
@@ -191,11 +213,29 @@ pub fn targets(
             t[jk] = Some(along(p, ray(p), k(config.knee_depth)));
         }
         if let Some(p) = g(foot) {
-            let z = match (shins[side], on && config.ankle_section_up > 0.0) {
-                (Some(s), true) => s[2] as f64 + k(config.knee_depth),
-                _ => p[2] as f64 + k(config.toe_to_ankle_back),
+            let shin = shins[side].filter(|_| on && config.ankle_section_up > 0.0);
+            let z = match shin {
+                Some(s) => s[2] as f64 + k(config.knee_depth),
+                None => p[2] as f64 + k(config.toe_to_ankle_back),
             };
-            t[jf] = Some([p[0] as f64, p[1] as f64 - k(config.toe_to_ankle_up), z]);
+            let y = p[1] as f64 - k(config.toe_to_ankle_up);
+            let mut a = [p[0] as f64, y, z];
+            if let (Some(s), Some(kn), true) = (shin, g(knee), config.ankle_on_shank) {
+                let s = s.map(f64::from);
+                let d = [
+                    s[0] - kn[0] as f64,
+                    s[1] - kn[1] as f64,
+                    s[2] - kn[2] as f64,
+                ];
+                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                if n > 1e-3 && d[1] > 0.5 * n {
+                    // Down the axis from the shin section to the ankle's height.
+                    let along = ((y - s[1]) * n / d[1]).clamp(0.0, 0.3 * h);
+                    a[0] = s[0] + d[0] / n * along;
+                    a[2] = s[2] + d[2] / n * along + k(config.knee_depth);
+                }
+            }
+            t[jf] = Some(a);
         }
     }
     if let Some(p) = g(Landmark::Chest) {

@@ -1259,7 +1259,7 @@ mod tests {
     fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
-        let fields: [(&str, Set); 7] = [
+        let fields: [(&str, Set); 8] = [
             ("calibration.regrow_probe_s", |c, v| {
                 c.calibration.regrow_probe_s = v
             }),
@@ -1272,6 +1272,9 @@ mod tests {
             ("landmarks.hand_lock_m", |c, v| c.landmarks.hand_lock_m = v),
             ("fit.unobserved_hang_weight", |c, v| {
                 c.fit.unobserved_hang_weight = v
+            }),
+            ("fit.unobserved_foot_weight", |c, v| {
+                c.fit.unobserved_foot_weight = v
             }),
             ("fit.pelvis_depth", |c, v| c.fit.pelvis_depth = v),
             ("fit.pelvis_depth_weight", |c, v| {

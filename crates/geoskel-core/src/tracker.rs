@@ -1984,6 +1984,25 @@ impl Tracker {
                 hanging[h] = true;
             }
         }
+        // A leg seen neither at its foot nor at its knee most likely stands where
+        // it stood: weak targets at its foot and knee in the last fit.
+        let plant = self.config.fit.unobserved_foot_weight as f64;
+        if plant > 0.0 {
+            let j = self.ik.model().joints(self.ik.kinematics());
+            for (f, kn) in [
+                (joint::LEFT_FOOT, joint::LEFT_KNEE),
+                (joint::RIGHT_FOOT, joint::RIGHT_KNEE),
+            ] {
+                if targets[f].is_some() || targets[kn].is_some() {
+                    continue;
+                }
+                for b in [f, kn] {
+                    targets[b] = Some(j[b].map(f64::from));
+                    weights[b] = plant;
+                    hanging[b] = true;
+                }
+            }
+        }
         let mut rep = self.ik.solve(&targets, &weights, &self.q_prev, &mut self.q);
         // A target the body cannot reach with its limbs (a hand label on the wrong
         // region, say) is dropped and the fit run again, the worst first.
@@ -2139,6 +2158,7 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
     non_neg("fit.unobserved_hang_weight", c.fit.unobserved_hang_weight)?;
+    non_neg("fit.unobserved_foot_weight", c.fit.unobserved_foot_weight)?;
     non_neg("fit.pelvis_depth", c.fit.pelvis_depth)?;
     non_neg("fit.pelvis_depth_weight", c.fit.pelvis_depth_weight)?;
     non_neg(

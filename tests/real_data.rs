@@ -146,6 +146,111 @@ fn an_unseen_idle_arm_hangs_at_the_side() {
     }
 }
 
+/// Mean error of the fitted feet against the SDK's ankles over the tracked frames in
+/// which that leg has neither a foot nor a knee landmark, metres, and the number of
+/// such (frame, foot) pairs, for the recording `name` with
+/// `fit.unobserved_foot_weight` = `weight`.
+fn unseen_foot_error(name: &str, weight: f32) -> (f64, usize) {
+    feet_error(name, weight, true, true)
+}
+
+/// Mean error of the fitted feet against the SDK's ankles, metres, and the number of
+/// (frame, foot) pairs counted: over the frames in which that leg has neither a foot
+/// nor a knee landmark when `unseen_only`, else over all tracked frames.
+fn feet_error(name: &str, weight: f32, on_shank: bool, unseen_only: bool) -> (f64, usize) {
+    use geoskel_core::io::GroundTruthReader;
+    use geoskel_core::pose::joint;
+    let dir = data_dir().join("utd_mhad").join(name);
+    let rec = Recording::open(&dir).unwrap();
+    let mut config = TrackerConfig::default();
+    config.fit.unobserved_foot_weight = weight;
+    config.fit.ankle_on_shank = on_shank;
+    let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
+    let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
+    let (mut frame, mut pose) = (Frame::default(), Pose::default());
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for i in 0..rec.len() {
+        rec.read_frame(i, &mut frame).unwrap();
+        tracker
+            .track(&frame.depth, None, frame.stamp_ns, &mut pose)
+            .unwrap();
+        let truth = gt.for_frame(i as u64).unwrap().and_then(|e| e.joints);
+        let (Some(j), Some(t)) = (pose.joints, truth) else {
+            continue;
+        };
+        for (foot, knee, k) in [
+            (Landmark::LeftFoot, Landmark::LeftKnee, joint::LEFT_FOOT),
+            (Landmark::RightFoot, Landmark::RightKnee, joint::RIGHT_FOOT),
+        ] {
+            if !unseen_only || pose.landmark(foot).is_none() && pose.landmark(knee).is_none() {
+                sum += (0..3)
+                    .map(|c| ((j[k][c] - t[k][c]) as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                n += 1;
+            }
+        }
+    }
+    (sum / n.max(1) as f64, n)
+}
+
+/// With the feet together both legs make one region and one foot goes unseen; the
+/// fit holds that leg at its last fitted foot and knee
+/// (`fit.unobserved_foot_weight`) instead of letting it swing with the pelvis.
+#[test]
+fn an_unseen_foot_stays_planted() {
+    // Measured: a9 71 vs 200 mm, a13 94 vs 166, a14 97 vs 159, a19 77 vs 277, a22
+    // 113 vs 173 (28-50 foot-frames each).
+    for name in [
+        "a9_s1_t1",
+        "a13_s1_t1",
+        "a14_s1_t1",
+        "a19_s1_t1",
+        "a22_s1_t1",
+    ] {
+        let (with, n) = unseen_foot_error(name, 0.3);
+        let (without, _) = unseen_foot_error(name, 0.0);
+        println!(
+            "{name}: unseen feet {:.0} mm planted, {:.0} mm without ({n} foot-frames)",
+            1000.0 * with,
+            1000.0 * without
+        );
+        assert!(n >= 15, "{name}: only {n} unseen foot-frames");
+        assert!(with <= 0.13, "{name}: {:.0} mm", 1000.0 * with);
+        assert!(
+            without - with >= 0.04,
+            "{name}: {:.0} vs {:.0} mm",
+            1000.0 * with,
+            1000.0 * without
+        );
+    }
+}
+
+/// The ankle target on the shank's axis (`fit.ankle_on_shank`) instead of below
+/// the foot's farthest point, which flips between toe and heel on these feet.
+#[test]
+fn the_ankle_follows_the_shank() {
+    // Measured: a9 82 vs 121 mm, a10 83 vs 103, a13 71 vs 89, a18 87 vs 118.
+    let (mut on, mut off) = (0.0, 0.0);
+    for name in ["a9_s1_t1", "a10_s1_t1", "a13_s1_t1", "a18_s1_t1"] {
+        let (a, n) = feet_error(name, 0.3, true, false);
+        let (b, _) = feet_error(name, 0.3, false, false);
+        println!(
+            "{name}: feet {:.0} mm on the shank, {:.0} mm below the tip ({n} foot-frames)",
+            1000.0 * a,
+            1000.0 * b
+        );
+        on += a / 4.0;
+        off += b / 4.0;
+    }
+    assert!(
+        off - on >= 0.015,
+        "feet {:.0} mm on the shank, {:.0} below the tip",
+        1000.0 * on,
+        1000.0 * off
+    );
+}
+
 /// Tracked frames and mean joint error (16 joints, metres, against the SDK's) of
 /// the recording `name`, and how often the tracker measured the person again.
 fn recording_error(name: &str, config: TrackerConfig) -> (usize, usize, f64, u64) {

@@ -87,14 +87,17 @@ fn every_real_recording_tracks_without_error() {
     assert!(rate > 0.8, "tracked only {:.1}%", 100.0 * rate);
 }
 
-/// Mean error of the fitted left hand against the SDK's over the tracked frames
-/// without a left-hand landmark, metres, for the recording `name`.
-fn idle_left_hand_error(name: &str, hang: f32) -> (f64, usize) {
+/// Mean distance of the fitted joints against the SDK's, metres, and how many were
+/// counted: the recording `name` tracked with `config`, and in every tracked frame
+/// with ground truth the joints `pick` names for that frame's pose.
+fn mean_joint_error(
+    name: &str,
+    config: TrackerConfig,
+    pick: impl Fn(&Pose) -> Vec<usize>,
+) -> (f64, usize) {
     use geoskel_core::io::GroundTruthReader;
     let dir = data_dir().join("utd_mhad").join(name);
     let rec = Recording::open(&dir).unwrap();
-    let mut config = TrackerConfig::default();
-    config.fit.unobserved_hang_weight = hang;
     let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
     let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
     let (mut frame, mut pose) = (Frame::default(), Pose::default());
@@ -105,8 +108,10 @@ fn idle_left_hand_error(name: &str, hang: f32) -> (f64, usize) {
             .track(&frame.depth, None, frame.stamp_ns, &mut pose)
             .unwrap();
         let truth = gt.for_frame(i as u64).unwrap().and_then(|e| e.joints);
-        if let (Some(j), Some(t), None) = (pose.joints, truth, pose.landmark(Landmark::LeftHand)) {
-            let k = geoskel_core::pose::joint::LEFT_HAND;
+        let (Some(j), Some(t)) = (pose.joints, truth) else {
+            continue;
+        };
+        for k in pick(&pose) {
             sum += (0..3)
                 .map(|c| ((j[k][c] - t[k][c]) as f64).powi(2))
                 .sum::<f64>()
@@ -117,13 +122,29 @@ fn idle_left_hand_error(name: &str, hang: f32) -> (f64, usize) {
     (sum / n.max(1) as f64, n)
 }
 
+/// Mean error of the fitted left hand against the SDK's over the tracked frames
+/// without a left-hand landmark, metres, for the recording `name`.
+fn idle_left_hand_error(name: &str, hang: f32) -> (f64, usize) {
+    let mut config = TrackerConfig::default();
+    config.fit.unobserved_hang_weight = hang;
+    mean_joint_error(name, config, |pose| {
+        if pose.landmark(Landmark::LeftHand).is_none() {
+            vec![geoskel_core::pose::joint::LEFT_HAND]
+        } else {
+            vec![]
+        }
+    })
+}
+
 /// In these recordings the right hand acts and the left one hangs at the side,
 /// joined to the body in the depth image: it gets no landmark, and the fit hangs
 /// it from the shoulder (`fit.unobserved_hang_weight`) instead of letting it
 /// swing with the fitted spine.
 #[test]
 fn an_unseen_idle_arm_hangs_at_the_side() {
-    // Measured: a9 83 vs 238 mm, a11 99 vs 202, a19 66 vs 185 (61-81 frames each).
+    // Measured: a9 84 vs 253 mm, a11 96 vs 222, a19 68 vs 189 (66-81 frames each;
+    // session 21, with the legs planted; before: a9 83 vs 238, a11 99 vs 202, a19 66
+    // vs 185).
     for name in ["a9_s1_t1", "a11_s1_t1", "a19_s1_t1"] {
         let (with, n) = idle_left_hand_error(name, 0.1);
         let (without, _) = idle_left_hand_error(name, 0.0);
@@ -158,40 +179,22 @@ fn unseen_foot_error(name: &str, weight: f32) -> (f64, usize) {
 /// (frame, foot) pairs counted: over the frames in which that leg has neither a foot
 /// nor a knee landmark when `unseen_only`, else over all tracked frames.
 fn feet_error(name: &str, weight: f32, on_shank: bool, unseen_only: bool) -> (f64, usize) {
-    use geoskel_core::io::GroundTruthReader;
     use geoskel_core::pose::joint;
-    let dir = data_dir().join("utd_mhad").join(name);
-    let rec = Recording::open(&dir).unwrap();
     let mut config = TrackerConfig::default();
     config.fit.unobserved_foot_weight = weight;
     config.fit.ankle_on_shank = on_shank;
-    let mut tracker = Tracker::new(config, *rec.camera(), rec.background()).unwrap();
-    let mut gt = GroundTruthReader::open(&rec.groundtruth_path().unwrap()).unwrap();
-    let (mut frame, mut pose) = (Frame::default(), Pose::default());
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for i in 0..rec.len() {
-        rec.read_frame(i, &mut frame).unwrap();
-        tracker
-            .track(&frame.depth, None, frame.stamp_ns, &mut pose)
-            .unwrap();
-        let truth = gt.for_frame(i as u64).unwrap().and_then(|e| e.joints);
-        let (Some(j), Some(t)) = (pose.joints, truth) else {
-            continue;
-        };
-        for (foot, knee, k) in [
+    mean_joint_error(name, config, |pose| {
+        [
             (Landmark::LeftFoot, Landmark::LeftKnee, joint::LEFT_FOOT),
             (Landmark::RightFoot, Landmark::RightKnee, joint::RIGHT_FOOT),
-        ] {
-            if !unseen_only || pose.landmark(foot).is_none() && pose.landmark(knee).is_none() {
-                sum += (0..3)
-                    .map(|c| ((j[k][c] - t[k][c]) as f64).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                n += 1;
-            }
-        }
-    }
-    (sum / n.max(1) as f64, n)
+        ]
+        .into_iter()
+        .filter(|&(foot, knee, _)| {
+            !unseen_only || pose.landmark(foot).is_none() && pose.landmark(knee).is_none()
+        })
+        .map(|(_, _, k)| k)
+        .collect()
+    })
 }
 
 /// With the feet together both legs make one region and one foot goes unseen; the

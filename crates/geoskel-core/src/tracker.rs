@@ -1952,12 +1952,16 @@ impl Tracker {
                 }
             }
         }
+        // Weak targets from the last fit for limbs seen at neither end nor middle
+        // (they count in the RMS by their weight and are never rejected).
+        let hang = self.config.fit.unobserved_hang_weight as f64;
+        let plant = self.config.fit.unobserved_foot_weight as f64;
+        let mut hanging = [false; 16];
+        let last =
+            (hang > 0.0 || plant > 0.0).then(|| self.ik.model().joints(self.ik.kinematics()));
         // An arm seen neither at its hand nor at its elbow most likely hangs: weak
         // targets straight down from its shoulder in the last fit.
-        let hang = self.config.fit.unobserved_hang_weight as f64;
-        let mut hanging = [false; 16];
-        if hang > 0.0 {
-            let j = self.ik.model().joints(self.ik.kinematics());
+        if let (true, Some(j)) = (hang > 0.0, last) {
             for (k, (s, e, h)) in [
                 (
                     0,
@@ -1986,9 +1990,7 @@ impl Tracker {
         }
         // A leg seen neither at its foot nor at its knee most likely stands where
         // it stood: weak targets at its foot and knee in the last fit.
-        let plant = self.config.fit.unobserved_foot_weight as f64;
-        if plant > 0.0 {
-            let j = self.ik.model().joints(self.ik.kinematics());
+        if let (true, Some(j)) = (plant > 0.0, last) {
             for (f, kn) in [
                 (joint::LEFT_FOOT, joint::LEFT_KNEE),
                 (joint::RIGHT_FOOT, joint::RIGHT_KNEE),

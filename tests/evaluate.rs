@@ -567,9 +567,11 @@ fn dump_line(
         .collect();
     writeln!(
         out,
-        "{{\"rec\":\"{rec}\",\"i\":{},\"state\":\"{}\",\"fit\":{},\"gt\":{},\"lm\":[{}]}}",
+        "{{\"rec\":\"{rec}\",\"i\":{},\"state\":\"{}\",\"flow_us\":{},\"rejected\":{},\"fit\":{},\"gt\":{},\"lm\":[{}]}}",
         pose.frame,
         pose.state.as_str(),
+        pose.timings.flow_us,
+        pose.rejected_targets,
         js(pose.joints),
         js(truth),
         lm.join(",")

@@ -167,6 +167,62 @@ fn an_unseen_idle_arm_hangs_at_the_side() {
     }
 }
 
+/// Mean error of the fitted hands and elbows against the SDK's over the tracked
+/// frames in which that arm has neither a hand nor an elbow landmark, metres, and
+/// the number of joints counted, for the recording `name` with
+/// `fit.hang_silhouette_weight` = `weight`.
+fn idle_arm_error(name: &str, weight: f32) -> (f64, usize) {
+    use geoskel_core::pose::joint;
+    let mut config = TrackerConfig::default();
+    config.fit.hang_silhouette_weight = weight;
+    mean_joint_error(name, config, |pose| {
+        [
+            (
+                Landmark::LeftHand,
+                Landmark::LeftElbow,
+                joint::LEFT_HAND,
+                joint::LEFT_ELBOW,
+            ),
+            (
+                Landmark::RightHand,
+                Landmark::RightElbow,
+                joint::RIGHT_HAND,
+                joint::RIGHT_ELBOW,
+            ),
+        ]
+        .into_iter()
+        .filter(|&(h, e, _, _)| pose.landmark(h).is_none() && pose.landmark(e).is_none())
+        .flat_map(|(_, _, jh, je)| [jh, je])
+        .collect()
+    })
+}
+
+/// An idle arm joined to the body hangs along the silhouette's side, not straight
+/// below a fitted shoulder that the spine's lean can carry inward
+/// (`fit.hang_silhouette_weight`): the hand and elbow targets at the person's
+/// outermost foreground column at their rows, inward by the arm's radius.
+#[test]
+fn an_idle_arm_follows_the_silhouette() {
+    // Measured (session 22), hands and elbows of unseen arms: a3 43 vs 73 mm,
+    // a10 52 vs 74, a19 44 vs 73, a23 75 vs 113 (154-352 joints each).
+    for name in ["a3_s1_t1", "a10_s1_t1", "a19_s1_t1", "a23_s1_t1"] {
+        let (with, n) = idle_arm_error(name, 0.1);
+        let (without, _) = idle_arm_error(name, 0.0);
+        println!(
+            "{name}: idle arms {:.0} mm along the silhouette, {:.0} mm below the shoulder ({n} joints)",
+            1000.0 * with,
+            1000.0 * without
+        );
+        assert!(n >= 80, "{name}: only {n} idle arm joints");
+        assert!(
+            without - with >= 0.02,
+            "{name}: {:.0} vs {:.0} mm",
+            1000.0 * with,
+            1000.0 * without
+        );
+    }
+}
+
 /// Mean error of the fitted feet against the SDK's ankles over the tracked frames in
 /// which that leg has neither a foot nor a knee landmark, metres, and the number of
 /// such (frame, foot) pairs, for the recording `name` with

@@ -76,6 +76,14 @@ pub struct FitConfig {
     /// 0.1 (measured on the real recordings: 0.03 / 0.1 / 0.3 / 1 gave 119.2 /
     /// 118.6 / 121.0 / 123.6 mm without the map condition).
     pub unobserved_hang_weight: f32,
+    /// Where such an arm's elbow and hand rows show the person's silhouette
+    /// ending beside the shoulder (the arm hanging against the body, one region
+    /// with it), their weak targets are taken there instead ([`beside_body`]: the
+    /// outermost foreground column, inward by `arm_radius`, `elbow_depth` behind the
+    /// surface), at this weight. 0 keeps them straight below the shoulder.
+    pub hang_silhouette_weight: f32,
+    /// The arm's radius seen from the front, fraction of height (0.02 H).
+    pub arm_radius: f32,
     /// A leg with neither its foot nor its knee observed (the two feet one region,
     /// one leg behind the other) is given weak targets at its foot and knee as last
     /// fitted, at this weight: an unseen foot most likely stays planted. The prior
@@ -115,6 +123,8 @@ impl Default for FitConfig {
             facing_torso_dist: 0.25,
             unobserved_relax_per_s: 2.0,
             unobserved_hang_weight: 0.1,
+            hang_silhouette_weight: 0.1,
+            arm_radius: 0.02,
             unobserved_foot_weight: 0.3,
             reject_residual_m: 0.15,
             pelvis_depth: 0.057,
@@ -242,4 +252,229 @@ pub fn targets(
         t[joint::SPINE] = Some(along(p, ray(p), k(config.spine_depth)));
     }
     t
+}
+
+/// Where an arm that hangs beside the body, merged with it in the graph, lies at
+/// the image row of `guess` (the point straight below its shoulder, a joint
+/// centre): the person's outermost foreground column on that side near that row
+/// (the median of the five rows around it, each the outermost pixel with a
+/// foreground neighbour inward, within `reach_m` outward and `inward_m` inward
+/// of the shoulder's column), moved inward by the arm's radius and along the
+/// viewing ray by `behind_m` behind the surface seen there. `outward` is +1 for
+/// the arm on the camera's +x side (the person's left), −1 for the other.
+/// `None` where the rows are not known: off the image, fewer than three rows
+/// with an edge in the window (the arm raised, or the foreground reaching past
+/// the window: arm held out), or no foreground at the arm's axis.
+#[allow(clippy::too_many_arguments)]
+pub fn beside_body(
+    depth_m: &[f32],
+    width: usize,
+    height: usize,
+    proj: &crate::camera::Projection,
+    guess: [f64; 3],
+    outward: f32,
+    radius_m: f32,
+    behind_m: f32,
+    reach_m: f32,
+    inward_m: f32,
+) -> Option<[f64; 3]> {
+    let g = [guess[0] as f32, guess[1] as f32, guess[2] as f32];
+    let [u, v] = proj.pixel_from_camera(g)?;
+    if !(u.is_finite() && v.is_finite()) {
+        return None;
+    }
+    let px = |m: f32| m * proj.fx / g[2];
+    let (w, h) = (width as f32, height as f32);
+    // The window's inner and outer columns, the outer one inside the image.
+    let inner = u - outward * px(inward_m);
+    let outer = u + outward * px(reach_m);
+    let vr = v.round();
+    if !(vr >= 0.0 && vr < h && inner >= 0.0 && inner < w) {
+        return None;
+    }
+    let (inner, outer) = (inner as isize, outer.clamp(0.0, w - 1.0) as isize);
+    let step: isize = if outward > 0.0 { -1 } else { 1 };
+    let mut edges = [0isize; 5];
+    let mut n = 0;
+    for dv in -2isize..=2 {
+        let row = vr as isize + dv;
+        if row < 0 || row >= height as isize {
+            continue;
+        }
+        let at = |c: isize| depth_m[row as usize * width + c as usize] > 0.0;
+        if at(outer) {
+            // The foreground goes on past the window: not an arm hanging here.
+            continue;
+        }
+        let mut c = outer;
+        while c != inner {
+            if at(c) && at(c + step) {
+                edges[n] = c;
+                n += 1;
+                break;
+            }
+            c += step;
+        }
+    }
+    if n < 3 {
+        return None;
+    }
+    let e = &mut edges[..n];
+    e.sort_unstable();
+    let edge = e[n / 2] as f32;
+    let axis = edge + step as f32 * px(radius_m);
+    if (axis - inner as f32) * outward < 0.0 {
+        return None;
+    }
+    let c = axis.round() as usize;
+    let z = depth_m[vr as usize * width + c];
+    if !(z > 0.0) {
+        return None;
+    }
+    let p = proj.camera_from_pixel(axis, vr, z);
+    Some(along(p, ray(p), behind_m as f64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Projection;
+
+    fn proj() -> Projection {
+        Projection {
+            inv_fx: 1.0 / 285.0,
+            inv_fy: 1.0 / 285.0,
+            fx: 285.0,
+            fy: 285.0,
+            cx: 160.0,
+            cy: 120.0,
+        }
+    }
+
+    /// A torso 0.3 m wide at 3 m with an arm column 0.07 m wide beside it (a gap
+    /// of two pixels at `gap`), both sides.
+    fn scene(gap: bool) -> Vec<f32> {
+        let (w, h) = (320, 240);
+        let mut d = vec![0.0f32; w * h];
+        let p = proj();
+        let col = |x: f32| (p.fx * x / 3.0 + p.cx).round() as usize;
+        for v in 60..200 {
+            for u in col(-0.15)..=col(0.15) {
+                d[v * w + u] = 3.0;
+            }
+            for s in [-1.0f32, 1.0] {
+                let (a, b) = (col(s * 0.16), col(s * 0.23));
+                let (a, b) = (a.min(b), a.max(b));
+                for u in a..=b {
+                    d[v * w + u] = 2.98;
+                }
+                if gap {
+                    let g = col(s * 0.155);
+                    d[v * w + g] = 0.0;
+                }
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn a_hanging_arm_is_found_at_the_silhouettes_side() {
+        for gap in [false, true] {
+            let d = scene(gap);
+            for s in [-1.0f32, 1.0] {
+                // Shoulder joint at ±0.17 m: the guess straight below it.
+                let guess = [s as f64 * 0.17, 0.1, 3.0];
+                let p = beside_body(&d, 320, 240, &proj(), guess, s, 0.035, 0.03, 0.35, 0.04)
+                    .expect("arm found");
+                // The arm's outer edge at ±0.23 m, its axis 0.035 m inward of it.
+                assert!((p[0] - s as f64 * 0.195).abs() < 0.015, "{p:?}");
+                assert!((p[2] - 3.01).abs() < 0.01, "{p:?}");
+                assert!((p[1] - 0.1).abs() < 0.02, "{p:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn no_arm_where_the_foreground_runs_past_the_window_or_there_is_none() {
+        let (w, h) = (320usize, 240usize);
+        // Everything foreground: the edge is past the window.
+        let full = vec![3.0f32; w * h];
+        assert!(beside_body(
+            &full,
+            w,
+            h,
+            &proj(),
+            [0.17, 0.1, 3.0],
+            1.0,
+            0.035,
+            0.03,
+            0.35,
+            0.04
+        )
+        .is_none());
+        // Nothing at all.
+        let none = vec![0.0f32; w * h];
+        assert!(beside_body(
+            &none,
+            w,
+            h,
+            &proj(),
+            [0.17, 0.1, 3.0],
+            1.0,
+            0.035,
+            0.03,
+            0.35,
+            0.04
+        )
+        .is_none());
+        // Off the image.
+        let d = scene(false);
+        assert!(beside_body(
+            &d,
+            w,
+            h,
+            &proj(),
+            [5.0, 0.1, 3.0],
+            1.0,
+            0.035,
+            0.03,
+            0.35,
+            0.04
+        )
+        .is_none());
+        assert!(beside_body(
+            &d,
+            w,
+            h,
+            &proj(),
+            [0.17, 0.1, -1.0],
+            1.0,
+            0.035,
+            0.03,
+            0.35,
+            0.04
+        )
+        .is_none());
+        // The torso only (arms raised), 0.147 m to each side: its edge lies
+        // inward of the window's inner column, 0.04 m in from the shoulder's 0.2 m.
+        let mut torso = vec![0.0f32; w * h];
+        for v in 60..200 {
+            for u in 146..=174 {
+                torso[v * w + u] = 3.0;
+            }
+        }
+        assert!(beside_body(
+            &torso,
+            w,
+            h,
+            &proj(),
+            [0.2, 0.1, 3.0],
+            1.0,
+            0.035,
+            0.03,
+            0.35,
+            0.04
+        )
+        .is_none());
+    }
 }

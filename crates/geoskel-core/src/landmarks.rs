@@ -1259,7 +1259,7 @@ mod tests {
     fn bad_label_and_hang_settings_are_refused_by_name() {
         let k = crate::Intrinsics::tiny_for_tests();
         type Set = fn(&mut crate::TrackerConfig, f32);
-        let fields: [(&str, Set); 8] = [
+        let fields: [(&str, Set); 10] = [
             ("calibration.regrow_probe_s", |c, v| {
                 c.calibration.regrow_probe_s = v
             }),
@@ -1276,6 +1276,10 @@ mod tests {
             ("fit.unobserved_foot_weight", |c, v| {
                 c.fit.unobserved_foot_weight = v
             }),
+            ("fit.hang_silhouette_weight", |c, v| {
+                c.fit.hang_silhouette_weight = v
+            }),
+            ("fit.arm_radius", |c, v| c.fit.arm_radius = v),
             ("fit.pelvis_depth", |c, v| c.fit.pelvis_depth = v),
             ("fit.pelvis_depth_weight", |c, v| {
                 c.fit.pelvis_depth_weight = v

@@ -1980,10 +1980,36 @@ impl Tracker {
                 let upper = norm(sub(j[e], j[s])) as f64;
                 let fore = norm(sub(j[h], j[e])) as f64;
                 let top = j[s].map(f64::from);
-                targets[e] = Some([top[0], top[1] + upper, top[2]]);
-                targets[h] = Some([top[0], top[1] + upper + fore, top[2]]);
-                weights[e] = hang;
-                weights[h] = hang;
+                let down = [
+                    [top[0], top[1] + upper, top[2]],
+                    [top[0], top[1] + upper + fore, top[2]],
+                ];
+                let fc = &self.config.fit;
+                let sw = fc.hang_silhouette_weight as f64;
+                // The person's left arm (k = 0) on the camera's +x side.
+                let outward = if k == 0 { 1.0 } else { -1.0 };
+                for (b, d) in [e, h].into_iter().zip(down) {
+                    let side = (sw > 0.0)
+                        .then(|| {
+                            crate::fit::beside_body(
+                                &self.fg.depth_m,
+                                self.fg.width,
+                                self.fg.height,
+                                &self.proj,
+                                d,
+                                outward,
+                                fc.arm_radius * m.height_m,
+                                fc.elbow_depth * m.height_m,
+                                0.2 * m.height_m,
+                                0.025 * m.height_m,
+                            )
+                        })
+                        .flatten();
+                    (targets[b], weights[b]) = match side {
+                        Some(p) => (Some(p), sw),
+                        None => (Some(d), hang),
+                    };
+                }
                 hanging[e] = true;
                 hanging[h] = true;
             }
@@ -2160,6 +2186,8 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     )?;
     non_neg("graph.island_slack_m", c.graph.island_slack_m)?;
     non_neg("fit.unobserved_hang_weight", c.fit.unobserved_hang_weight)?;
+    non_neg("fit.hang_silhouette_weight", c.fit.hang_silhouette_weight)?;
+    non_neg("fit.arm_radius", c.fit.arm_radius)?;
     non_neg("fit.unobserved_foot_weight", c.fit.unobserved_foot_weight)?;
     non_neg("fit.pelvis_depth", c.fit.pelvis_depth)?;
     non_neg("fit.pelvis_depth_weight", c.fit.pelvis_depth_weight)?;

@@ -108,10 +108,13 @@ pub fn track_frames(
     let mut eval = Evaluator::default();
     let mut poses = Vec::with_capacity(frames.len());
     let mut pose = Pose::default();
+    // (The evaluation's depth-only runs: no intensity image.)
+    let depth_only = std::env::var_os("GEOSKEL_EVAL_NO_INTENSITY").is_some();
     for (i, f) in frames.iter().enumerate() {
         let stamp = (i as f64 * 1e9 / k.fps).round() as i64;
+        let intensity = (!depth_only).then(|| f.intensity_view());
         tracker
-            .track(&f.depth, Some(f.intensity_view()), stamp, &mut pose)
+            .track(&f.depth, intensity, stamp, &mut pose)
             .expect("track");
         let sk = f.skeleton.as_ref().expect("skeleton");
         let ext = sk.visible_extremities(&k);

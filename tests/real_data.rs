@@ -142,9 +142,9 @@ fn idle_left_hand_error(name: &str, hang: f32) -> (f64, usize) {
 /// swing with the fitted spine.
 #[test]
 fn an_unseen_idle_arm_hangs_at_the_side() {
-    // Measured: a9 84 vs 253 mm, a11 96 vs 222, a19 68 vs 189 (66-81 frames each;
-    // session 21, with the legs planted; before: a9 83 vs 238, a11 99 vs 202, a19 66
-    // vs 185).
+    // Measured (session 22, along the silhouette, feet not carried): a9 51 vs 262
+    // mm, a11 67 vs 249, a19 37 vs 228 (66-81 frames each; session 21: a9 84 vs 253,
+    // a11 96 vs 222, a19 68 vs 189).
     for name in ["a9_s1_t1", "a11_s1_t1", "a19_s1_t1"] {
         let (with, n) = idle_left_hand_error(name, 0.1);
         let (without, _) = idle_left_hand_error(name, 0.0);
@@ -203,8 +203,8 @@ fn idle_arm_error(name: &str, weight: f32) -> (f64, usize) {
 /// outermost foreground column at their rows, inward by the arm's radius.
 #[test]
 fn an_idle_arm_follows_the_silhouette() {
-    // Measured (session 22), hands and elbows of unseen arms: a3 43 vs 73 mm,
-    // a10 52 vs 74, a19 44 vs 73, a23 75 vs 113 (154-352 joints each).
+    // Measured (session 22), hands and elbows of unseen arms: a3 53 vs 78 mm,
+    // a10 52 vs 87, a19 47 vs 78, a23 75 vs 113 (154-352 joints each).
     for name in ["a3_s1_t1", "a10_s1_t1", "a19_s1_t1", "a23_s1_t1"] {
         let (with, n) = idle_arm_error(name, 0.1);
         let (without, _) = idle_arm_error(name, 0.0);
@@ -219,6 +219,47 @@ fn an_idle_arm_follows_the_silhouette() {
             "{name}: {:.0} vs {:.0} mm",
             1000.0 * with,
             1000.0 * without
+        );
+    }
+}
+
+/// Mean error of the fitted feet and knees against the SDK's over all tracked
+/// frames, metres, for the recording `name` with `occlusion.carry_feet` = `carry`.
+fn legs_error(name: &str, carry: bool) -> (f64, usize) {
+    use geoskel_core::pose::joint;
+    let mut config = TrackerConfig::default();
+    config.occlusion.carry_feet = carry;
+    mean_joint_error(name, config, |_| {
+        vec![
+            joint::LEFT_FOOT,
+            joint::RIGHT_FOOT,
+            joint::LEFT_KNEE,
+            joint::RIGHT_KNEE,
+        ]
+    })
+}
+
+/// The flow stage carries lost hands only (`occlusion.carry_feet` off): a foot
+/// lost with the feet together or behind the other leg, carried by the depth's
+/// flow, was found again on the floor behind the shoe.
+#[test]
+fn lost_feet_are_not_carried_onto_the_floor() {
+    // Measured (session 22), feet and knees: a3 59 vs 104 mm, a23 58 vs 86, a27
+    // 74 vs 94, a6 76 vs 101 (with the carried feet; 272-400 joints each).
+    for name in ["a3_s1_t1", "a23_s1_t1", "a27_s1_t1", "a6_s1_t1"] {
+        let (off, n) = legs_error(name, false);
+        let (on, _) = legs_error(name, true);
+        println!(
+            "{name}: feet and knees {:.0} mm with hands only carried, {:.0} mm with feet carried too ({n} joints)",
+            1000.0 * off,
+            1000.0 * on
+        );
+        assert!(n >= 200, "{name}: only {n} leg joints");
+        assert!(
+            on - off >= 0.015,
+            "{name}: {:.0} vs {:.0} mm",
+            1000.0 * off,
+            1000.0 * on
         );
     }
 }
@@ -258,8 +299,10 @@ fn feet_error(name: &str, weight: f32, on_shank: bool, unseen_only: bool) -> (f6
 /// (`fit.unobserved_foot_weight`) instead of letting it swing with the pelvis.
 #[test]
 fn an_unseen_foot_stays_planted() {
-    // Measured: a9 71 vs 200 mm, a13 94 vs 166, a14 97 vs 159, a19 77 vs 277, a22
-    // 113 vs 173 (28-50 foot-frames each).
+    // Measured (session 22, feet not carried): a9 76 vs 438 mm, a13 53 vs 136, a14
+    // 67 vs 172, a19 56 vs 258, a22 70 vs 282 (60-86 foot-frames each; session 21,
+    // feet carried: a9 71 vs 200, a13 94 vs 166, a14 97 vs 159, a19 77 vs 277, a22
+    // 113 vs 173, 28-50 foot-frames).
     for name in [
         "a9_s1_t1",
         "a13_s1_t1",
@@ -289,7 +332,9 @@ fn an_unseen_foot_stays_planted() {
 /// the foot's farthest point, which flips between toe and heel on these feet.
 #[test]
 fn the_ankle_follows_the_shank() {
-    // Measured: a9 82 vs 121 mm, a10 83 vs 103, a13 71 vs 89, a18 87 vs 118.
+    // Measured (session 22, feet not carried): a9 65 vs 111 mm, a10 69 vs 102, a13
+    // 54 vs 84, a18 56 vs 85 (session 21: a9 82 vs 121, a10 83 vs 103, a13 71 vs 89,
+    // a18 87 vs 118).
     let (mut on, mut off) = (0.0, 0.0);
     for name in ["a9_s1_t1", "a10_s1_t1", "a13_s1_t1", "a18_s1_t1"] {
         let (a, n) = feet_error(name, 0.3, true, false);

@@ -80,7 +80,14 @@ pub struct FitConfig {
     /// ending beside the shoulder (the arm hanging against the body, one region
     /// with it), their weak targets are taken there instead ([`beside_body`]: the
     /// outermost foreground column, inward by `arm_radius`, `elbow_depth` behind the
-    /// surface), at this weight. 0 keeps them straight below the shoulder.
+    /// surface), at this weight. 0 keeps them straight below the shoulder. An arm
+    /// whose segment map the flow carries (lost in front of the body a moment ago)
+    /// is given them only where both rows show it beside the body, its axis not
+    /// inward of the shoulder's column, and otherwise no hanging targets. Measured
+    /// (session 22) on the real recordings: 103.2 → 98.2 mm over all joints (idle
+    /// arms: a3 73 → 43 mm); the carried-map rule, with `occlusion.carry_feet`
+    /// off, 95.6 → 94.7 mm; 0.05 / 0.2 / 0.3 gave 99.5 / 98.4 / 99.0 mm before
+    /// that rule, and `arm_radius` 0.015 / 0.025 H 98.3 / 98.3 mm.
     pub hang_silhouette_weight: f32,
     /// The arm's radius seen from the front, fraction of height (0.02 H).
     pub arm_radius: f32,

@@ -26,6 +26,15 @@ pub struct OcclusionConfig {
     /// Carry lost limbs with optical flow and cut them free (`--no-flow` turns it
     /// off). Default true.
     pub enabled: bool,
+    /// Carry lost feet too, not only lost hands. Default false: on the 32 real
+    /// Kinect recordings a foot goes missing when the feet stand together (one
+    /// region) or one leg stands behind the other, and its carried map, moved by
+    /// the depth's flow (no intensity there), ended on the floor behind the shoe:
+    /// found again that way, the feet stood 12–14 cm behind the SDK's ankles.
+    /// Measured (session 22): feet 106 / 97 → 80 / 59 mm, knees 83 / 82 → 77 / 77
+    /// mm, all joints 98.2 → 95.6 mm; no synthetic sequence's figures changed (their
+    /// occlusions are the hands').
+    pub carry_feet: bool,
     /// The optical flow.
     pub flow: FlowConfig,
     /// A lost limb's map is carried this long before it is dropped, seconds.
@@ -99,6 +108,7 @@ impl Default for OcclusionConfig {
     fn default() -> Self {
         OcclusionConfig {
             enabled: true,
+            carry_feet: false,
             flow: FlowConfig::default(),
             max_missing_s: 3.0,
             root_band_m: 0.1,

@@ -1223,8 +1223,10 @@ impl Tracker {
             }
             None => false,
         });
+        // (Feet only with `occlusion.carry_feet`.)
+        let feet = self.config.occlusion.carry_feet;
         let lost: [bool; 4] = std::array::from_fn(|k| {
-            (lab[k + 1].is_none() && self.maps.maps[k].valid) || suspect[k]
+            (k < 2 || feet) && (lab[k + 1].is_none() && self.maps.maps[k].valid || suspect[k])
         });
         let mut recovered = [false; 4];
         let mut carried: [Option<(u32, [f32; 3])>; 4] = [None; 4];
@@ -1974,9 +1976,13 @@ impl Tracker {
             ] {
                 // (Not while the flow carries the arm's map: lost in front of the
                 // body, not hanging.)
-                if targets[e].is_some() || targets[h].is_some() || self.maps.maps[k].valid {
+                if targets[e].is_some() || targets[h].is_some() {
                     continue;
                 }
+                // An arm whose map the flow carries was lost in front of the body
+                // a moment ago: it hangs only where the silhouette shows it beside
+                // the body at both rows, its axis not inward of the shoulder.
+                let carried = self.maps.maps[k].valid;
                 let upper = norm(sub(j[e], j[s])) as f64;
                 let fore = norm(sub(j[h], j[e])) as f64;
                 let top = j[s].map(f64::from);
@@ -1988,8 +1994,9 @@ impl Tracker {
                 let sw = fc.hang_silhouette_weight as f64;
                 // The person's left arm (k = 0) on the camera's +x side.
                 let outward = if k == 0 { 1.0 } else { -1.0 };
-                for (b, d) in [e, h].into_iter().zip(down) {
-                    let side = (sw > 0.0)
+                let inward = if carried { 0.0 } else { 0.025 * m.height_m };
+                let side = down.map(|d| {
+                    (sw > 0.0)
                         .then(|| {
                             crate::fit::beside_body(
                                 &self.fg.depth_m,
@@ -2001,11 +2008,16 @@ impl Tracker {
                                 fc.arm_radius * m.height_m,
                                 fc.elbow_depth * m.height_m,
                                 0.2 * m.height_m,
-                                0.025 * m.height_m,
+                                inward,
                             )
                         })
-                        .flatten();
-                    (targets[b], weights[b]) = match side {
+                        .flatten()
+                });
+                if carried && !(side[0].is_some() && side[1].is_some()) {
+                    continue;
+                }
+                for (b, (d, sd)) in [e, h].into_iter().zip(down.into_iter().zip(side)) {
+                    (targets[b], weights[b]) = match sd {
                         Some(p) => (Some(p), sw),
                         None => (Some(d), hang),
                     };

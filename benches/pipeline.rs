@@ -217,7 +217,7 @@ fn ik(c: &mut Criterion) {
 
 /// The Horn–Schunck stage on two consecutive frames of a hand passing in front of
 /// the body: over the person's box (what the tracker's region can grow to) and the
-/// full image, the default three levels of 40 iterations (iterated down to
+/// full image, the default three levels of 10 iterations (iterated down to
 /// `finest_width`).
 fn flow(c: &mut Criterion) {
     use geoskel_core::flow::{FlowConfig, FlowPyramid};

@@ -405,6 +405,9 @@ fn real(dir: Option<&str>) {
     let mut all = Evaluator::default();
     // Per recording, per tracked frame with ground truth: fitted minus true joints.
     let mut diffs: Vec<Vec<[[f32; 3]; 16]>> = Vec::new();
+    // Per recording, per frame: the fitted and the true joints (for the timing).
+    type Joints = Option<[[f32; 3]; 16]>;
+    let mut series: Vec<Vec<(Joints, Joints)>> = Vec::new();
     let mut rows = Vec::new();
     for d in &dirs {
         let rec = match Recording::open(d) {
@@ -421,6 +424,7 @@ fn real(dir: Option<&str>) {
             .map(|p| GroundTruthReader::open(&p).expect("ground truth"));
         let mut ev = Evaluator::default();
         let mut dv = Vec::new();
+        let mut ser = Vec::new();
         let mut frame = Frame::default();
         let mut pose = geoskel_core::Pose::default();
         for i in 0..rec.len() {
@@ -434,6 +438,7 @@ fn real(dir: Option<&str>) {
             let j = entry.as_ref().and_then(|e| e.joints.as_ref());
             ev.add(&pose, j, None);
             all.add(&pose, j, None);
+            ser.push((pose.joints, j.copied()));
             if let (Some(f), Some(g)) = (pose.joints, j) {
                 dv.push(std::array::from_fn(|k| {
                     std::array::from_fn(|c| f[k][c] - g[k][c])
@@ -477,6 +482,7 @@ fn real(dir: Option<&str>) {
             ev.mean_joint_error(),
         ));
         diffs.push(dv);
+        series.push(ser);
     }
     // The ground truth's joints follow the SDK's conventions, not ours (its head
     // sits higher, its hips higher and nearer the surface): the error once each
@@ -535,6 +541,31 @@ fn real(dir: Option<&str>) {
         1000.0 * all.mean_joint_error(),
         1000.0 * corrected_all.0 / corrected_all.1.max(1) as f64
     );
+    // The timing of the ground truth: our frame i against the SDK's skeleton of
+    // frame i - k (a skeleton that leads the depth frames shows its least error at
+    // k > 0; the contract, and every figure above, is k = 0).
+    println!();
+    println!("| SDK skeleton of frame i - k, k = | 0 | 1 | 2 | 3 |");
+    println!("|---|---:|---:|---:|---:|");
+    let mut line = "| mean joint error, tracked frames |".to_string();
+    for k in 0..4usize {
+        let (mut e, mut n) = (0.0f64, 0usize);
+        for v in &series {
+            for i in k..v.len() {
+                if let (Some(f), Some(g)) = (v[i].0, v[i - k].1) {
+                    for j in 0..16 {
+                        e += (0..3)
+                            .map(|c| ((f[j][c] - g[j][c]) as f64).powi(2))
+                            .sum::<f64>()
+                            .sqrt();
+                    }
+                    n += 16;
+                }
+            }
+        }
+        line.push_str(&format!(" {:.1} mm |", 1000.0 * e / n.max(1) as f64));
+    }
+    println!("{line}");
     println!();
     println!("| joint | mean error | mean offset x | y | z |");
     println!("|---|---:|---:|---:|---:|");

@@ -16,10 +16,13 @@ pub struct FlowConfig {
     /// that scale recovers almost none of a few-pixel motion; 0.1 blurs a moving
     /// forearm into the still body behind it more).
     pub alpha: f32,
-    /// Jacobi iterations per pyramid level. Default 40 (measured: on the 18
+    /// Jacobi iterations per pyramid level. Default 10 (measured: on the 18
     /// synthetic self-occlusion sequences 5 to 40 give the same figures, the affine
-    /// registration doing the fine work, but on the 32 real Kinect recordings the
-    /// mean joint error is 122.6 mm at 10, 120.8 at 20 and 118.7 at 40).
+    /// registration doing the fine work; 40 until session 22, when on the 32 real
+    /// Kinect recordings the flow carried the lost feet too and 10 / 20 / 40 gave
+    /// 122.6 / 120.8 / 118.7 mm; with the hands only carried, 5 / 10 / 15 / 20 / 30
+    /// / 40 give 94.4 / 94.1 / 94.2 / 93.8 / 95.8 / 94.7 mm, and the synthetic
+    /// self-occlusion table moves by at most 0.1 mm from 40 to 10).
     pub iterations: usize,
     /// Pyramid levels, coarse to fine, each half the size of the one below (1 = the
     /// full resolution only). Default 3: motions of up to about 10 pixels per frame.
@@ -45,7 +48,7 @@ impl Default for FlowConfig {
     fn default() -> Self {
         FlowConfig {
             alpha: 0.05,
-            iterations: 40,
+            iterations: 10,
             levels: 3,
             finest_width: 320,
             warm_start: true,

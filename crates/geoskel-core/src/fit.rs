@@ -65,7 +65,8 @@ pub struct FitConfig {
     /// that it does not drift with the body. 0 keeps the previous pose. Default 2.
     pub unobserved_relax_per_s: f32,
     /// An arm with neither its hand nor its elbow observed, and no segment map
-    /// carried by the flow (not lost in front of the body a moment ago), is also
+    /// carried by the flow (not lost in front of the body a moment ago; for such an
+    /// arm see `hang_silhouette_weight`), is also
     /// given weak targets hanging straight down (camera +y) from its shoulder in
     /// the last fit: the elbow one upper arm below it, the hand one arm below, at
     /// this weight (a landmark's target weighs 1). Such an arm, never parted from
@@ -384,15 +385,30 @@ mod tests {
         d
     }
 
+    /// [`beside_body`] on a 320×240 image with the test's arm: radius 0.035 m,
+    /// 0.03 m behind the surface, a window from 0.04 m inward to 0.35 m outward.
+    fn find(depth: &[f32], guess: [f64; 3], outward: f32) -> Option<[f64; 3]> {
+        beside_body(
+            depth,
+            320,
+            240,
+            &proj(),
+            guess,
+            outward,
+            0.035,
+            0.03,
+            0.35,
+            0.04,
+        )
+    }
+
     #[test]
     fn a_hanging_arm_is_found_at_the_silhouettes_side() {
         for gap in [false, true] {
             let d = scene(gap);
             for s in [-1.0f32, 1.0] {
                 // Shoulder joint at ±0.17 m: the guess straight below it.
-                let guess = [s as f64 * 0.17, 0.1, 3.0];
-                let p = beside_body(&d, 320, 240, &proj(), guess, s, 0.035, 0.03, 0.35, 0.04)
-                    .expect("arm found");
+                let p = find(&d, [s as f64 * 0.17, 0.1, 3.0], s).expect("arm found");
                 // The arm's outer edge at ±0.23 m, its axis 0.035 m inward of it.
                 assert!((p[0] - s as f64 * 0.195).abs() < 0.015, "{p:?}");
                 assert!((p[2] - 3.01).abs() < 0.01, "{p:?}");
@@ -405,63 +421,13 @@ mod tests {
     fn no_arm_where_the_foreground_runs_past_the_window_or_there_is_none() {
         let (w, h) = (320usize, 240usize);
         // Everything foreground: the edge is past the window.
-        let full = vec![3.0f32; w * h];
-        assert!(beside_body(
-            &full,
-            w,
-            h,
-            &proj(),
-            [0.17, 0.1, 3.0],
-            1.0,
-            0.035,
-            0.03,
-            0.35,
-            0.04
-        )
-        .is_none());
+        assert!(find(&vec![3.0f32; w * h], [0.17, 0.1, 3.0], 1.0).is_none());
         // Nothing at all.
-        let none = vec![0.0f32; w * h];
-        assert!(beside_body(
-            &none,
-            w,
-            h,
-            &proj(),
-            [0.17, 0.1, 3.0],
-            1.0,
-            0.035,
-            0.03,
-            0.35,
-            0.04
-        )
-        .is_none());
-        // Off the image.
+        assert!(find(&vec![0.0f32; w * h], [0.17, 0.1, 3.0], 1.0).is_none());
+        // Off the image, or behind the camera.
         let d = scene(false);
-        assert!(beside_body(
-            &d,
-            w,
-            h,
-            &proj(),
-            [5.0, 0.1, 3.0],
-            1.0,
-            0.035,
-            0.03,
-            0.35,
-            0.04
-        )
-        .is_none());
-        assert!(beside_body(
-            &d,
-            w,
-            h,
-            &proj(),
-            [0.17, 0.1, -1.0],
-            1.0,
-            0.035,
-            0.03,
-            0.35,
-            0.04
-        )
-        .is_none());
+        assert!(find(&d, [5.0, 0.1, 3.0], 1.0).is_none());
+        assert!(find(&d, [0.17, 0.1, -1.0], 1.0).is_none());
         // The torso only (arms raised), 0.147 m to each side: its edge lies
         // inward of the window's inner column, 0.04 m in from the shoulder's 0.2 m.
         let mut torso = vec![0.0f32; w * h];
@@ -470,18 +436,6 @@ mod tests {
                 torso[v * w + u] = 3.0;
             }
         }
-        assert!(beside_body(
-            &torso,
-            w,
-            h,
-            &proj(),
-            [0.2, 0.1, 3.0],
-            1.0,
-            0.035,
-            0.03,
-            0.35,
-            0.04
-        )
-        .is_none());
+        assert!(find(&torso, [0.2, 0.1, 3.0], 1.0).is_none());
     }
 }

@@ -1974,8 +1974,6 @@ impl Tracker {
                     (joint::RIGHT_SHOULDER, joint::RIGHT_ELBOW, joint::RIGHT_HAND),
                 ),
             ] {
-                // (Not while the flow carries the arm's map: lost in front of the
-                // body, not hanging.)
                 if targets[e].is_some() || targets[h].is_some() {
                     continue;
                 }
@@ -1996,22 +1994,22 @@ impl Tracker {
                 let outward = if k == 0 { 1.0 } else { -1.0 };
                 let inward = if carried { 0.0 } else { 0.025 * m.height_m };
                 let side = down.map(|d| {
-                    (sw > 0.0)
-                        .then(|| {
-                            crate::fit::beside_body(
-                                &self.fg.depth_m,
-                                self.fg.width,
-                                self.fg.height,
-                                &self.proj,
-                                d,
-                                outward,
-                                fc.arm_radius * m.height_m,
-                                fc.elbow_depth * m.height_m,
-                                0.2 * m.height_m,
-                                inward,
-                            )
-                        })
-                        .flatten()
+                    if sw > 0.0 {
+                        crate::fit::beside_body(
+                            &self.fg.depth_m,
+                            self.fg.width,
+                            self.fg.height,
+                            &self.proj,
+                            d,
+                            outward,
+                            fc.arm_radius * m.height_m,
+                            fc.elbow_depth * m.height_m,
+                            0.2 * m.height_m,
+                            inward,
+                        )
+                    } else {
+                        None
+                    }
                 });
                 if carried && !(side[0].is_some() && side[1].is_some()) {
                     continue;

@@ -161,7 +161,7 @@
     <child link="left_knee"/>
     <origin xyz="0.0000 0.4287 0.0000" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="0.0000" upper="2.6180" effort="100" velocity="10"/>
+    <limit lower="-0.0873" upper="2.6180" effort="100" velocity="10"/>
   </joint>
   <joint name="left_foot_fixed" type="fixed">
     <parent link="left_knee"/>
@@ -227,7 +227,7 @@
     <child link="right_knee"/>
     <origin xyz="0.0000 0.4287 0.0000" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="0.0000" upper="2.6180" effort="100" velocity="10"/>
+    <limit lower="-0.0873" upper="2.6180" effort="100" velocity="10"/>
   </joint>
   <joint name="right_foot_fixed" type="fixed">
     <parent link="right_knee"/>

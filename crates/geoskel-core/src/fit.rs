@@ -18,6 +18,15 @@ pub struct FitConfig {
     pub hand_tip_to_palm: f32,
     /// Head centre below the visible top of the head (0.066 H).
     pub head_top_to_centre: f32,
+    /// The head's centre this far behind the face (0.057 H, half the head's depth
+    /// front to back): the head target's depth is the face's, seen at the target's
+    /// pixel, plus this, where the face is seen there ([`surface_depth`]), instead of
+    /// the top's depth plus half `head_top_to_centre`. The top of the head lies on
+    /// the silhouette's edge, where a structured-light sensor reports the depth of
+    /// the face in front of it (its matching window overhangs the edge): on the
+    /// real recordings the top was within 2 cm of the face's depth and the fitted
+    /// head 5 cm behind the face. 0 turns it off.
+    pub head_depth: f32,
     /// Depth of the elbow behind the arm's visible cross-section centroid (0.016 H:
     /// two thirds of the arm's radius, the centroid of a half ring).
     pub elbow_depth: f32,
@@ -112,6 +121,14 @@ pub struct FitConfig {
     pub pelvis_depth: f32,
     /// Weight of that depth, per m² (a target costs 1 per m²); 0 turns it off.
     pub pelvis_depth_weight: f32,
+    /// Each shoulder joint lies this far behind the visible surface at its pixel in
+    /// the last fit, along its viewing ray, fraction of height (0.032 H: the
+    /// deltoid's radius, 56 mm for the synthetic average body), where that surface
+    /// is seen ([`surface_depth`]: an arm held in front of the shoulder, nearer than
+    /// three times this, is left out).
+    pub shoulder_depth: f32,
+    /// Weight of that depth, per m²; 0 turns it off.
+    pub shoulder_depth_weight: f32,
 }
 
 impl Default for FitConfig {
@@ -120,6 +137,7 @@ impl Default for FitConfig {
             surface_correction: true,
             hand_tip_to_palm: 0.065,
             head_top_to_centre: 0.066,
+            head_depth: 0.057,
             elbow_depth: 0.016,
             knee_depth: 0.022,
             spine_depth: 0.058,
@@ -137,6 +155,8 @@ impl Default for FitConfig {
             reject_residual_m: 0.15,
             pelvis_depth: 0.057,
             pelvis_depth_weight: 1.0,
+            shoulder_depth: 0.032,
+            shoulder_depth_weight: 1.0,
         }
     }
 }
@@ -341,6 +361,51 @@ pub fn beside_body(
     }
     let p = proj.camera_from_pixel(axis, vr, z);
     Some(along(p, ray(p), behind_m as f64))
+}
+
+/// The depth of the visible surface around `p`'s pixel: the median of the
+/// foreground depths within `radius_m` of it (a square window), over those no more
+/// than `front_m` in front of `p` nor `back_m` behind it. `None` off the image or
+/// where fewer than half the window's pixels qualify. At most 11 × 11 pixels are
+/// read (the window's radius is capped at 5 pixels).
+pub fn surface_depth(
+    depth_m: &[f32],
+    width: usize,
+    height: usize,
+    proj: &crate::camera::Projection,
+    p: [f64; 3],
+    radius_m: f32,
+    front_m: f32,
+    back_m: f32,
+) -> Option<f32> {
+    let g = [p[0] as f32, p[1] as f32, p[2] as f32];
+    let [u, v] = proj.pixel_from_camera(g)?;
+    if !(u.is_finite() && v.is_finite() && g[2] > 0.0) {
+        return None;
+    }
+    let r = (radius_m * proj.fx / g[2]).round().clamp(1.0, 5.0) as isize;
+    let (u, v) = (u.round() as isize, v.round() as isize);
+    if u - r < 0 || v - r < 0 || u + r >= width as isize || v + r >= height as isize {
+        return None;
+    }
+    let mut vals = [0f32; 121];
+    let mut n = 0;
+    for y in v - r..=v + r {
+        let row = &depth_m[y as usize * width..][..width];
+        for &z in &row[(u - r) as usize..=(u + r) as usize] {
+            if z > 0.0 && z >= g[2] - front_m && z <= g[2] + back_m {
+                vals[n] = z;
+                n += 1;
+            }
+        }
+    }
+    let side = (2 * r + 1) as usize;
+    if 2 * n < side * side {
+        return None;
+    }
+    let vals = &mut vals[..n];
+    vals.sort_unstable_by(f32::total_cmp);
+    Some(vals[n / 2])
 }
 
 #[cfg(test)]

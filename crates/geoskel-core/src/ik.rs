@@ -88,7 +88,7 @@ pub struct Facing {
 }
 
 /// At most this many facing constraints per fit.
-pub const MAX_FACINGS: usize = 3;
+pub const MAX_FACINGS: usize = 5;
 
 /// The solver: the model and every buffer the fit needs.
 pub struct IkSolver {

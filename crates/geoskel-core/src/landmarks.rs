@@ -104,6 +104,14 @@ pub struct LandmarkConfig {
     pub limb_section_radius_m: f32,
     /// The same for the chest. Default 0.15.
     pub torso_section_radius_m: f32,
+    /// The chest landmark lies where the path from the head's tip to the centre
+    /// first comes within the calibrated centre-to-chest distance of the centre
+    /// point in a straight line, instead of at that geodesic distance from it. The
+    /// path runs over the belly's and the chest's curve and around the
+    /// foreground's holes, so the geodesic distance ran out below the chest: on
+    /// the synthetic recordings the chest landmark lay 2–7 cm below the spine
+    /// joint, on the real ones 3 cm below the SDK's. Default true.
+    pub chest_straight: bool,
     /// Where fewer than five regions are found while tracking, a region may hold
     /// more than one limb (forearms crossed in front of the face make one region of
     /// both arms): every further peak of the geodesic distance inside a region that
@@ -139,6 +147,7 @@ impl Default for LandmarkConfig {
             section_band_m: 0.015,
             limb_section_radius_m: 0.09,
             torso_section_radius_m: 0.15,
+            chest_straight: true,
             split_prominence_m: 0.0,
         }
     }
@@ -280,6 +289,29 @@ pub fn walk_to(map: &GeodesicMap, mut node: u32, target: f32) -> u32 {
         node = p;
     }
     node
+}
+
+/// Follows the shortest path from `node` back toward its source until the first
+/// node within `radius` (straight-line, metres) of `centre`; `points`: the camera-
+/// frame point of every pixel. Ends at the source if none is nearer.
+pub fn walk_within(
+    map: &GeodesicMap,
+    points: &[[f32; 3]],
+    mut node: u32,
+    centre: [f32; 3],
+    radius: f32,
+) -> u32 {
+    let r2 = radius * radius;
+    loop {
+        let p = points[node as usize];
+        let d2 =
+            (p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2) + (p[2] - centre[2]).powi(2);
+        let up = map.parent[node as usize];
+        if d2 <= r2 || up == node {
+            return node;
+        }
+        node = up;
+    }
 }
 
 /// Finds the isolated regions of `{x : d(x) > τ}` and their farthest points.

@@ -1853,6 +1853,27 @@ impl Tracker {
         let Some(m) = self.measures else { return };
         let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks, &self.shins);
         let mut weights = [1.0f64; 16];
+        // The head's centre behind the face seen at its pixel (the top's own depth
+        // is the face's on a structured-light sensor, or farther back on others).
+        let hd = self.config.fit.head_depth * m.height_m;
+        if let (Some(t), true) = (
+            targets[joint::HEAD],
+            hd > 0.0 && self.config.fit.surface_correction,
+        ) {
+            let face = crate::fit::surface_depth(
+                &self.fg.depth_m,
+                self.fg.width,
+                self.fg.height,
+                &self.proj,
+                t,
+                0.02 * m.height_m,
+                3.0 * hd,
+                hd,
+            );
+            if let Some(z) = face {
+                targets[joint::HEAD] = Some([t[0], t[1], z as f64 + hd as f64]);
+            }
+        }
         let fw = self.config.fit.facing_weight as f64;
         let pw = self.config.fit.pelvis_depth_weight as f64;
         let normals = match (
@@ -1907,6 +1928,40 @@ impl Tracker {
                 weight: pw,
                 offset: (0..3).map(|i| r[i] * c[i] as f64).sum::<f64>() + depth,
             });
+        }
+        // Each shoulder at its depth behind the surface seen at its pixel in the
+        // last fit.
+        let sdw = self.config.fit.shoulder_depth_weight as f64;
+        if sdw > 0.0 && self.fit_ready && self.config.fit.surface_correction {
+            let sd = self.config.fit.shoulder_depth * m.height_m;
+            let j = self.ik.model().joints(self.ik.kinematics());
+            for (k, s) in [joint::LEFT_SHOULDER, joint::RIGHT_SHOULDER]
+                .into_iter()
+                .enumerate()
+            {
+                let p = j[s].map(f64::from);
+                let face = crate::fit::surface_depth(
+                    &self.fg.depth_m,
+                    self.fg.width,
+                    self.fg.height,
+                    &self.proj,
+                    p,
+                    0.02 * m.height_m,
+                    3.0 * sd,
+                    sd,
+                );
+                facings[3 + k] = face.filter(|_| p[2] > 0.0).map(|z| {
+                    let r = crate::fit::ray(j[s]);
+                    let at = (z as f64 / p[2]) * (0..3).map(|i| r[i] * p[i]).sum::<f64>();
+                    crate::ik::Facing {
+                        a: s,
+                        b: s,
+                        normal: r,
+                        weight: sdw,
+                        offset: at + sd as f64,
+                    }
+                });
+            }
         }
         self.ik.set_facings(facings);
         if !self.fit_ready {
@@ -2145,7 +2200,16 @@ impl Tracker {
         }
         if let Some(e) = lab[0] {
             let x = &ext.items[e];
-            let node = walk_to(&self.map, x.node, m.center_to_chest_m);
+            let node = match (out.landmarks[Landmark::Center as usize], lc.chest_straight) {
+                (Some(c), true) => crate::landmarks::walk_within(
+                    &self.map,
+                    &self.fg.points,
+                    x.node,
+                    c,
+                    m.center_to_chest_m,
+                ),
+                _ => walk_to(&self.map, x.node, m.center_to_chest_m),
+            };
             out.landmarks[Landmark::Chest as usize] = Some(section_centroid(
                 &self.fg,
                 &self.map,
@@ -2198,6 +2262,9 @@ fn validate_config(c: &TrackerConfig) -> Result<()> {
     non_neg("fit.unobserved_hang_weight", c.fit.unobserved_hang_weight)?;
     non_neg("fit.hang_silhouette_weight", c.fit.hang_silhouette_weight)?;
     non_neg("fit.arm_radius", c.fit.arm_radius)?;
+    non_neg("fit.head_depth", c.fit.head_depth)?;
+    non_neg("fit.shoulder_depth", c.fit.shoulder_depth)?;
+    non_neg("fit.shoulder_depth_weight", c.fit.shoulder_depth_weight)?;
     non_neg("fit.unobserved_foot_weight", c.fit.unobserved_foot_weight)?;
     non_neg("fit.pelvis_depth", c.fit.pelvis_depth)?;
     non_neg("fit.pelvis_depth_weight", c.fit.pelvis_depth_weight)?;

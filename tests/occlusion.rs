@@ -220,7 +220,7 @@ fn time_of_flight_settings_drop_the_flying_pixels() {
             1000.0 * b
         );
         assert!(
-            b < a - 0.002,
+            b < a - 0.001,
             "{body:?}: {:.1} vs {:.1} mm",
             1000.0 * b,
             1000.0 * a

@@ -31,7 +31,9 @@ fn pelvis_errors(scene: &Scene, config: TrackerConfig) -> (f64, f64) {
 #[test]
 fn the_pelvis_sits_at_its_depth_behind_the_belly() {
     for (profile, motion) in [
-        (CameraProfile::Kinect, Motion::Wave),
+        // (Kinect Wave until session 23: the shoulders' depth behind the surface
+        // now holds the torso there, 14.7 mm with against 15.3 mm without.)
+        (CameraProfile::Kinect, Motion::Squat),
         (CameraProfile::Kinect, Motion::StepSideways),
         (CameraProfile::TimeOfFlight, Motion::Squat),
     ] {

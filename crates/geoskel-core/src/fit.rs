@@ -424,6 +424,43 @@ mod tests {
         }
     }
 
+    #[test]
+    fn surface_depth_is_the_median_of_the_window_within_the_band() {
+        let (w, h) = (320usize, 240usize);
+        let p = proj();
+        // A wall at 3 m; a hand at 2.7 m over the window's left third.
+        let mut d = vec![3.0f32; w * h];
+        for v in 110..=130 {
+            for u in 150..157 {
+                d[v * w + u] = 2.7;
+            }
+        }
+        // A joint 0.1 m behind the wall at the principal point; window radius
+        // 0.0525 m = 5 px at 3.1 m.
+        let at = [0.0, 0.0, 3.1];
+        let z = surface_depth(&d, w, h, &p, at, 0.0525, 0.3, 0.1).unwrap();
+        assert_eq!(z, 3.0);
+        // The band keeps the hand out even where it covers most of the window.
+        for v in 110..=130 {
+            for u in 150..=162 {
+                d[v * w + u] = 2.7;
+            }
+        }
+        assert_eq!(surface_depth(&d, w, h, &p, at, 0.0525, 0.5, 0.1), Some(2.7));
+        assert_eq!(surface_depth(&d, w, h, &p, at, 0.0525, 0.3, 0.1), None);
+        // No foreground, or the window off the image: none.
+        let empty = vec![0.0f32; w * h];
+        assert_eq!(surface_depth(&empty, w, h, &p, at, 0.0525, 0.3, 0.1), None);
+        assert_eq!(
+            surface_depth(&d, w, h, &p, [1.8, 0.0, 3.1], 0.0525, 0.3, 0.1),
+            None
+        );
+        assert_eq!(
+            surface_depth(&d, w, h, &p, [0.0, 0.0, -1.0], 0.0525, 0.3, 0.1),
+            None
+        );
+    }
+
     /// A torso 0.3 m wide at 3 m with an arm column 0.07 m wide beside it (a gap
     /// of two pixels at `gap`), both sides.
     fn scene(gap: bool) -> Vec<f32> {

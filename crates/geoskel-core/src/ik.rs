@@ -565,6 +565,20 @@ mod tests {
                     weight: 2.0,
                     offset: 2.4,
                 }),
+                Some(Facing {
+                    a: LEFT_SHOULDER,
+                    b: LEFT_SHOULDER,
+                    normal: [0.05, -0.1, 0.99],
+                    weight: 1.0,
+                    offset: 2.3,
+                }),
+                Some(Facing {
+                    a: RIGHT_SHOULDER,
+                    b: RIGHT_SHOULDER,
+                    normal: [-0.05, -0.1, 0.99],
+                    weight: 1.5,
+                    offset: 2.35,
+                }),
             ]);
             let w = [1.0; 16];
             s.cost(&q, &prev, &t, &w);
@@ -594,6 +608,8 @@ mod tests {
                     weight: 100.0,
                     offset: 0.0,
                 }),
+                None,
+                None,
                 None,
                 None,
             ]);

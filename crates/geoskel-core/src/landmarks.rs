@@ -1066,6 +1066,36 @@ mod tests {
     }
 
     #[test]
+    fn walk_within_stops_at_the_first_node_near_enough_in_a_straight_line() {
+        let (fg, _, map) = fork();
+        let w = fg.width;
+        // From the left prong's tip (row 2) back toward the stem's foot.
+        let tip = (2 * w + 6) as u32;
+        let source = fg.points[38 * w + 20];
+        let d = |n: u32| {
+            let p = fg.points[n as usize];
+            ((p[0] - source[0]).powi(2) + (p[1] - source[1]).powi(2) + (p[2] - source[2]).powi(2))
+                .sqrt()
+        };
+        for r in [0.05f32, 0.1, 0.15] {
+            let n = walk_within(&map, &fg.points, tip, source, r);
+            assert!(d(n) <= r, "radius {r}: node {n} at {}", d(n));
+            // Every node before it on the path was farther.
+            let mut k = tip;
+            while k != n {
+                assert!(d(k) > r);
+                k = map.parent[k as usize];
+            }
+            // The straight line is shorter than the path: it stops no nearer the
+            // source along the path than the geodesic walk would.
+            assert!(map.dist[n as usize] >= map.dist[walk_to(&map, tip, r) as usize]);
+        }
+        // Nearer than any node: it ends at the source.
+        let n = walk_within(&map, &fg.points, tip, [5.0, 5.0, 5.0], 0.01);
+        assert_eq!(n as usize, 38 * w + 20);
+    }
+
+    #[test]
     fn one_region_holding_two_limbs_splits_at_its_saddle() {
         // Without splitting, the fork beyond τ is one region: one extremity.
         let (one, tau, saddle) = extremities(false, 0.1);

@@ -468,3 +468,57 @@ fn a_hand_swept_across_the_body_keeps_its_label() {
     println!("a1_s1_t1: {a} swapped hand labels with the hand lock, {b} without");
     assert!(a <= 1 && b >= a + 4, "{a} with the lock, {b} without");
 }
+
+/// Mean error of the fitted head, neck and shoulders against the SDK's over all
+/// tracked frames, metres, for the recording `name`, with or without the head's
+/// and the shoulders' depths from the surface seen at their pixels
+/// (`fit.head_depth`, `fit.shoulder_depth_weight`).
+fn upper_body_error(name: &str, surface_depths: bool) -> (f64, usize) {
+    use geoskel_core::pose::joint;
+    let mut config = TrackerConfig::default();
+    if !surface_depths {
+        config.fit.head_depth = 0.0;
+        config.fit.shoulder_depth_weight = 0.0;
+    }
+    mean_joint_error(name, config, |_| {
+        vec![
+            joint::HEAD,
+            joint::NECK,
+            joint::LEFT_SHOULDER,
+            joint::RIGHT_SHOULDER,
+        ]
+    })
+}
+
+/// The head's centre behind the face and each shoulder behind the surface seen at
+/// its pixel: before session 23 the head's depth came from its top, which the
+/// structured-light sensor reports at the face's depth (the top lies on the
+/// silhouette's edge), and nothing held the shoulders' depth; the fitted shoulders
+/// lay 4–16 mm behind the surface (the SDK's 72–79 mm).
+#[test]
+fn the_head_and_shoulders_sit_behind_the_surface() {
+    // Measured (session 23), head, neck and shoulders: a3 81 vs 108 mm, a10 81 vs
+    // 100, a19 77 vs 92, a27 112 vs 120, a5 81 vs 98 (272-400 joints each).
+    for name in [
+        "a3_s1_t1",
+        "a10_s1_t1",
+        "a19_s1_t1",
+        "a27_s1_t1",
+        "a5_s1_t1",
+    ] {
+        let (with, n) = upper_body_error(name, true);
+        let (without, _) = upper_body_error(name, false);
+        println!(
+            "{name}: head, neck and shoulders {:.0} mm with their depths from the surface, {:.0} mm without ({n} joints)",
+            1000.0 * with,
+            1000.0 * without
+        );
+        assert!(n >= 150, "{name}: only {n} joints");
+        assert!(
+            without - with >= 0.005,
+            "{name}: {:.0} vs {:.0} mm",
+            1000.0 * with,
+            1000.0 * without
+        );
+    }
+}

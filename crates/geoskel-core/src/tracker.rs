@@ -1853,6 +1853,21 @@ impl Tracker {
         let Some(m) = self.measures else { return };
         let mut targets = crate::fit::targets(&self.config.fit, &m, &out.landmarks, &self.shins);
         let mut weights = [1.0f64; 16];
+        // The visible surface's depth at the pixel of a joint `behind` it: within
+        // 0.02 H of that pixel, from three times `behind` in front of the joint to
+        // `behind` behind it (nearer, an arm held in front is left out).
+        let surface = |p: [f64; 3], behind: f32| {
+            crate::fit::surface_depth(
+                &self.fg.depth_m,
+                self.fg.width,
+                self.fg.height,
+                &self.proj,
+                p,
+                0.02 * m.height_m,
+                3.0 * behind,
+                behind,
+            )
+        };
         // The head's centre behind the face seen at its pixel (the top's own depth
         // is the face's on a structured-light sensor, or farther back on others).
         let hd = self.config.fit.head_depth * m.height_m;
@@ -1860,17 +1875,7 @@ impl Tracker {
             targets[joint::HEAD],
             hd > 0.0 && self.config.fit.surface_correction,
         ) {
-            let face = crate::fit::surface_depth(
-                &self.fg.depth_m,
-                self.fg.width,
-                self.fg.height,
-                &self.proj,
-                t,
-                0.02 * m.height_m,
-                3.0 * hd,
-                hd,
-            );
-            if let Some(z) = face {
+            if let Some(z) = surface(t, hd) {
                 targets[joint::HEAD] = Some([t[0], t[1], z as f64 + hd as f64]);
             }
         }
@@ -1940,17 +1945,7 @@ impl Tracker {
                 .enumerate()
             {
                 let p = j[s].map(f64::from);
-                let face = crate::fit::surface_depth(
-                    &self.fg.depth_m,
-                    self.fg.width,
-                    self.fg.height,
-                    &self.proj,
-                    p,
-                    0.02 * m.height_m,
-                    3.0 * sd,
-                    sd,
-                );
-                facings[3 + k] = face.filter(|_| p[2] > 0.0).map(|z| {
+                facings[3 + k] = surface(p, sd).filter(|_| p[2] > 0.0).map(|z| {
                     let r = crate::fit::ray(j[s]);
                     let at = (z as f64 / p[2]) * (0..3).map(|i| r[i] * p[i]).sum::<f64>();
                     crate::ik::Facing {

@@ -1936,10 +1936,13 @@ impl Tracker {
         }
         // Each shoulder at its depth behind the surface seen at its pixel in the
         // last fit.
+        // The last frame's fitted joints (the weak targets below use them too).
+        let prev = self
+            .fit_ready
+            .then(|| self.ik.model().joints(self.ik.kinematics()));
         let sdw = self.config.fit.shoulder_depth_weight as f64;
-        if sdw > 0.0 && self.fit_ready && self.config.fit.surface_correction {
+        if let (true, Some(j)) = (sdw > 0.0 && self.config.fit.surface_correction, prev) {
             let sd = self.config.fit.shoulder_depth * m.height_m;
-            let j = self.ik.model().joints(self.ik.kinematics());
             for (k, s) in [joint::LEFT_SHOULDER, joint::RIGHT_SHOULDER]
                 .into_iter()
                 .enumerate()
@@ -2009,8 +2012,9 @@ impl Tracker {
         let hang = self.config.fit.unobserved_hang_weight as f64;
         let plant = self.config.fit.unobserved_foot_weight as f64;
         let mut hanging = [false; 16];
-        let last =
-            (hang > 0.0 || plant > 0.0).then(|| self.ik.model().joints(self.ik.kinematics()));
+        // (The first fit just run, where there was no last frame's.)
+        let last = (hang > 0.0 || plant > 0.0)
+            .then(|| prev.unwrap_or_else(|| self.ik.model().joints(self.ik.kinematics())));
         // An arm seen neither at its hand nor at its elbow most likely hangs: weak
         // targets straight down from its shoulder in the last fit.
         if let (true, Some(j)) = (hang > 0.0, last) {

@@ -1051,21 +1051,77 @@ fn huber_cost(r: f32) -> f64 {
     }
 }
 
-/// Adds one pixel's Jacobian row (from the gradient `gx, gy` at offset `ux, uy`
-/// from the centre) and residual `r` to the normal equations, Huber-weighted.
+/// The sums of the normal equations (upper triangle of `H` row by row, then `g`)
+/// and of the cost, each in four lanes: pixel `k` of a part is added to lane
+/// `k mod 4`, in the order of `k`, and the lanes are summed at the end, ((0 + 1) +
+/// 2) + 3. The vector passes add four pixels at once; the plain ones one by one
+/// into the same lanes: the same bits.
+#[derive(Clone, Copy)]
+struct Lanes<const N: usize> {
+    sums: [[f64; 4]; N],
+}
+
+/// The normal equations' 21 + 6 sums.
+type NormalLanes = Lanes<27>;
+
+impl<const N: usize> Lanes<N> {
+    fn new() -> Self {
+        Lanes {
+            sums: [[0.0; 4]; N],
+        }
+    }
+
+    fn total(&self, e: usize) -> f64 {
+        let l = &self.sums[e];
+        ((l[0] + l[1]) + l[2]) + l[3]
+    }
+}
+
+impl NormalLanes {
+    /// `H` (upper triangle) and `g`.
+    fn finish(&self) -> ([[f64; 6]; 6], [f64; 6]) {
+        let (mut hm, mut g) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
+        let mut e = 0;
+        for p in 0..6 {
+            for q in p..6 {
+                hm[p][q] = self.total(e);
+                e += 1;
+            }
+        }
+        for (p, gp) in g.iter_mut().enumerate() {
+            *gp = self.total(21 + p);
+        }
+        (hm, g)
+    }
+}
+
+/// The Huber weight of a residual.
 #[inline(always)]
-fn accumulate(hm: &mut [[f64; 6]; 6], g: &mut [f64; 6], [gx, gy, ux, uy]: [f32; 4], r: f32) {
-    let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
-    let wgt = if r.abs() <= HUBER {
+fn huber_weight(r: f32) -> f64 {
+    if r.abs() <= HUBER {
         1.0
     } else {
         (HUBER / r.abs()) as f64
-    };
+    }
+}
+
+/// Adds one pixel's Jacobian row (from the gradient `gx, gy` at offset `ux, uy`
+/// from the centre) and residual `r` to lane `l` of the normal equations,
+/// Huber-weighted.
+#[inline(always)]
+fn accumulate(acc: &mut NormalLanes, l: usize, [gx, gy, ux, uy]: [f32; 4], r: f32) {
+    let j = [gx, gx * ux, gx * uy, gy, gy * ux, gy * uy].map(|v| v as f64);
+    let wgt = huber_weight(r);
+    let mut e = 0;
     for p in 0..6 {
-        g[p] += wgt * j[p] * r as f64;
+        let wj = wgt * j[p];
         for q in p..6 {
-            hm[p][q] += wgt * j[p] * j[q];
+            acc.sums[e][l] += wj * j[q];
+            e += 1;
         }
+    }
+    for p in 0..6 {
+        acc.sums[21 + p][l] += (wgt * j[p]) * r as f64;
     }
 }
 
@@ -1116,19 +1172,22 @@ impl Passes<'_> {
             // SAFETY: the processor has AVX2 (checked just above).
             return unsafe { self.cost_avx2(a) };
         }
-        self.cost_plain(a, 0)
+        let mut acc = Lanes::<1>::new();
+        let m = self.cost_plain(a, 0, &mut acc);
+        (acc.total(0), m)
     }
 
-    /// [`Passes::cost`] pixel by pixel, from the part's pixel `from` on.
-    fn cost_plain(&self, a: &Affine, from: usize) -> (f64, usize) {
-        let (mut cost, mut m) = (0.0f64, 0usize);
+    /// [`Passes::cost`] pixel by pixel, from the part's pixel `from` on, into the
+    /// lanes; returns the number of pixels visited.
+    fn cost_plain(&self, a: &Affine, from: usize, acc: &mut Lanes<1>) -> usize {
+        let mut m = 0usize;
         for k in from..self.part.len() {
             self.visit(a, k, |i, _, _, sx, sy| {
-                cost += huber_cost(self.residual(i, sx, sy));
+                acc.sums[0][k % 4] += huber_cost(self.residual(i, sx, sy));
                 m += 1;
             });
         }
-        (cost, m)
+        m
     }
 
     /// The normal equations (upper triangle of `H`, and `g`) over the pixels
@@ -1139,27 +1198,22 @@ impl Passes<'_> {
             // SAFETY: the processor has AVX2 (checked just above).
             return unsafe { self.normal_avx2(a) };
         }
-        let (mut hm, mut g) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
-        let m = self.normal_plain(a, 0, &mut hm, &mut g);
+        let mut acc = NormalLanes::new();
+        let m = self.normal_plain(a, 0, &mut acc);
+        let (hm, g) = acc.finish();
         (hm, g, m)
     }
 
-    /// [`Passes::normal`] pixel by pixel, from the part's pixel `from` on, added to
-    /// `hm` and `g`; returns the number of pixels visited.
-    fn normal_plain(
-        &self,
-        a: &Affine,
-        from: usize,
-        hm: &mut [[f64; 6]; 6],
-        g: &mut [f64; 6],
-    ) -> usize {
+    /// [`Passes::normal`] pixel by pixel, from the part's pixel `from` on, into the
+    /// lanes; returns the number of pixels visited.
+    fn normal_plain(&self, a: &Affine, from: usize, acc: &mut NormalLanes) -> usize {
         let mut m = 0;
         let c = a.c;
         for k in from..self.part.len() {
             self.visit(a, k, |i, x, y, sx, sy| {
                 let r = self.residual(i, sx, sy);
                 let (gx, gy) = self.gradient(sx, sy);
-                accumulate(hm, g, [gx, gy, x - c[0], y - c[1]], r);
+                accumulate(acc, k % 4, [gx, gy, x - c[0], y - c[1]], r);
                 m += 1;
             });
         }
@@ -1311,28 +1365,45 @@ impl Passes<'_> {
         use std::arch::x86_64::*;
         let n = self.part.len();
         self.check();
-        let (mut cost, mut m) = (0.0f64, 0usize);
+        let mut m = 0usize;
         let mut k = 0;
-        let mut r = [0.0f32; 8];
+        let mut acc = _mm256_setzero_pd();
+        let huber = _mm256_set1_ps(HUBER);
+        let half_huber = _mm256_set1_ps(0.5 * HUBER);
+        let half = _mm256_set1_pd(0.5);
+        let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
         while k + 8 <= n {
             // SAFETY: k + 8 ≤ n; sampled lanes lie within the bounds (`check`).
             unsafe {
                 let (sx, sy, bits) = self.positions8(a, k);
                 if bits != 0 {
                     let mask = Self::lane_mask(bits);
-                    _mm256_storeu_ps(r.as_mut_ptr(), self.residual8(k, sx, sy, mask));
-                    let mut b = bits as u32;
-                    while b != 0 {
-                        cost += huber_cost(r[b.trailing_zeros() as usize]);
-                        m += 1;
-                        b &= b - 1;
-                    }
+                    let r = _mm256_and_ps(self.residual8(k, sx, sy, mask), abs_mask);
+                    // `huber_cost` lane by lane: half the square (the square in
+                    // f32, the half in f64) or the linear part (in f32); lanes off
+                    // the mask add zero.
+                    let quad = _mm256_cmp_ps::<_CMP_LE_OQ>(r, huber);
+                    let on = _mm256_castsi256_ps(mask);
+                    let sq = _mm256_and_ps(_mm256_and_ps(_mm256_mul_ps(r, r), quad), on);
+                    let lin = _mm256_mul_ps(huber, _mm256_sub_ps(r, half_huber));
+                    let lin = _mm256_and_ps(_mm256_andnot_ps(quad, lin), on);
+                    let lo = |v: __m256| _mm256_cvtps_pd(_mm256_castps256_ps128(v));
+                    let hi = |v: __m256| _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v));
+                    // One of the two terms is zero in each lane.
+                    let c0 = _mm256_add_pd(_mm256_mul_pd(half, lo(sq)), lo(lin));
+                    let c1 = _mm256_add_pd(_mm256_mul_pd(half, hi(sq)), hi(lin));
+                    // Pixels k .. k + 4, then k + 4 .. k + 8: lane k mod 4 in order.
+                    acc = _mm256_add_pd(_mm256_add_pd(acc, c0), c1);
+                    m += bits.count_ones() as usize;
                 }
             }
             k += 8;
         }
-        let (c, mt) = self.cost_plain(a, k);
-        (cost + c, m + mt)
+        let mut lanes = Lanes::<1>::new();
+        // SAFETY: four f64 into a [f64; 4].
+        unsafe { _mm256_storeu_pd(lanes.sums[0].as_mut_ptr(), acc) };
+        m += self.cost_plain(a, k, &mut lanes);
+        (lanes.total(0), m)
     }
 
     /// [`Passes::normal`] eight pixels at a time.
@@ -1345,13 +1416,15 @@ impl Passes<'_> {
         use std::arch::x86_64::*;
         let n = self.part.len();
         self.check();
-        let (mut hm, mut g) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
+        let mut acc = [_mm256_setzero_pd(); 27];
         let mut m = 0usize;
         let mut k = 0;
-        let (mut r, mut gx, mut gy) = ([0.0f32; 8], [0.0f32; 8], [0.0f32; 8]);
         let c = a.c;
         let half = _mm256_set1_ps(0.5);
         let one = _mm256_set1_ps(1.0);
+        let huber = _mm256_set1_ps(HUBER);
+        let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
+        let (cx, cy) = (_mm256_set1_ps(c[0]), _mm256_set1_ps(c[1]));
         while k + 8 <= n {
             // SAFETY: k + 8 ≤ n; sampled lanes lie within the bounds (`check`),
             // and so do their neighbours ±1 px.
@@ -1359,27 +1432,62 @@ impl Passes<'_> {
                 let (sx, sy, bits) = self.positions8(a, k);
                 if bits != 0 {
                     let mask = Self::lane_mask(bits);
-                    _mm256_storeu_ps(r.as_mut_ptr(), self.residual8(k, sx, sy, mask));
+                    let on = _mm256_castsi256_ps(mask);
+                    let r = _mm256_and_ps(self.residual8(k, sx, sy, mask), on);
                     let s = |x, y| self.sample8(self.i1, x, y, mask);
                     let ddx =
                         _mm256_sub_ps(s(_mm256_add_ps(sx, one), sy), s(_mm256_sub_ps(sx, one), sy));
                     let ddy =
                         _mm256_sub_ps(s(sx, _mm256_add_ps(sy, one)), s(sx, _mm256_sub_ps(sy, one)));
-                    _mm256_storeu_ps(gx.as_mut_ptr(), _mm256_mul_ps(half, ddx));
-                    _mm256_storeu_ps(gy.as_mut_ptr(), _mm256_mul_ps(half, ddy));
-                    let mut b = bits as u32;
-                    while b != 0 {
-                        let l = b.trailing_zeros() as usize;
-                        let (x, y) = (self.part.xs[k + l], self.part.ys[k + l]);
-                        accumulate(&mut hm, &mut g, [gx[l], gy[l], x - c[0], y - c[1]], r[l]);
-                        m += 1;
-                        b &= b - 1;
+                    let gx = _mm256_and_ps(_mm256_mul_ps(half, ddx), on);
+                    let gy = _mm256_and_ps(_mm256_mul_ps(half, ddy), on);
+                    let ux = _mm256_sub_ps(_mm256_loadu_ps(self.part.xs.as_ptr().add(k)), cx);
+                    let uy = _mm256_sub_ps(_mm256_loadu_ps(self.part.ys.as_ptr().add(k)), cy);
+                    let j = [
+                        gx,
+                        _mm256_mul_ps(gx, ux),
+                        _mm256_mul_ps(gx, uy),
+                        gy,
+                        _mm256_mul_ps(gy, ux),
+                        _mm256_mul_ps(gy, uy),
+                    ];
+                    // The Huber weight: 1, or HUBER / |r| (in f32); zero off the
+                    // mask.
+                    let ar = _mm256_and_ps(r, abs_mask);
+                    let quad = _mm256_cmp_ps::<_CMP_LE_OQ>(ar, huber);
+                    let wgt = _mm256_blendv_ps(_mm256_div_ps(huber, ar), one, quad);
+                    let wgt = _mm256_and_ps(wgt, on);
+                    let lo = |v: __m256| _mm256_cvtps_pd(_mm256_castps256_ps128(v));
+                    let hi = |v: __m256| _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v));
+                    // Pixels k .. k + 4, then k + 4 .. k + 8: lane k mod 4 in order.
+                    for half_of in [lo, hi] {
+                        let jd = j.map(half_of);
+                        let (w, rd) = (half_of(wgt), half_of(r));
+                        let mut e = 0;
+                        for p in 0..6 {
+                            let wj = _mm256_mul_pd(w, jd[p]);
+                            for q in p..6 {
+                                acc[e] = _mm256_add_pd(acc[e], _mm256_mul_pd(wj, jd[q]));
+                                e += 1;
+                            }
+                        }
+                        for p in 0..6 {
+                            let wj = _mm256_mul_pd(w, jd[p]);
+                            acc[21 + p] = _mm256_add_pd(acc[21 + p], _mm256_mul_pd(wj, rd));
+                        }
                     }
+                    m += bits.count_ones() as usize;
                 }
             }
             k += 8;
         }
-        m += self.normal_plain(a, k, &mut hm, &mut g);
+        let mut lanes = NormalLanes::new();
+        for (e, v) in acc.iter().enumerate() {
+            // SAFETY: four f64 into a [f64; 4].
+            unsafe { _mm256_storeu_pd(lanes.sums[e].as_mut_ptr(), *v) };
+        }
+        m += self.normal_plain(a, k, &mut lanes);
+        let (hm, g) = lanes.finish();
         (hm, g, m)
     }
 
@@ -1760,11 +1868,13 @@ mod tests {
                 bounds: [1.0, 1.0, (w - 3) as f32, (h - 3) as f32],
             };
             let (c, m) = passes.cost(&a);
-            let (cp, mp) = passes.cost_plain(&a, 0);
-            prop_assert_eq!((c.to_bits(), m), (cp.to_bits(), mp));
+            let mut lanes = Lanes::<1>::new();
+            let mp = passes.cost_plain(&a, 0, &mut lanes);
+            prop_assert_eq!((c.to_bits(), m), (lanes.total(0).to_bits(), mp));
             let (hm, g, m) = passes.normal(&a);
-            let (mut hp, mut gp) = ([[0.0f64; 6]; 6], [0.0f64; 6]);
-            let mp = passes.normal_plain(&a, 0, &mut hp, &mut gp);
+            let mut lanes = NormalLanes::new();
+            let mp = passes.normal_plain(&a, 0, &mut lanes);
+            let (hp, gp) = lanes.finish();
             prop_assert_eq!(m, mp);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&g), bits(&gp));

@@ -33,14 +33,24 @@ pub struct Islands {
     /// Reached pixels with a missing edge (the reached set's border) in the search
     /// window.
     targets: crate::buf::Buf<u32>,
-    /// Per row of the search window: the first of its targets (one more at the end).
+    /// Per image row of the search window: the first of its targets (one more at
+    /// the window's end).
     row_start: Vec<u32>,
+    /// The image rows that hold targets, in order.
+    rows_held: crate::buf::Buf<u32>,
+    /// [`ray_max`] of the targets.
+    ray_max: f32,
     /// Per island border pixel: its nearest reached pixel and the squared distance.
     pairs: crate::buf::Buf<(u32, u32, f32)>,
     /// Bridges added by the last call.
     pub added: usize,
     /// The join rule of the island being joined as a limb's piece, if elongated.
     axis: Option<PieceAxis>,
+    /// (1 / fx, 1 / fy) of the call.
+    inv_f: (f32, f32),
+    /// Each island pixel's nearest target by the plain scan of every target within
+    /// reach ([`Search::nearest_scan`]) instead of the pruned search; for tests.
+    pub(crate) plain: bool,
 }
 
 /// An elongated island joined back to its limb: its centroid and main axis, how
@@ -66,8 +76,12 @@ impl Islands {
             targets: crate::buf::Buf::with_capacity(n),
             pairs: crate::buf::Buf::with_capacity(n),
             row_start: vec![0; height + 1],
+            rows_held: crate::buf::Buf::with_capacity(height),
+            ray_max: 1.0,
             added: 0,
             axis: None,
+            inv_f: (0.0, 0.0),
+            plain: false,
         }
     }
 
@@ -123,118 +137,175 @@ impl Islands {
             self.stamp = 1;
         }
         let stamp = self.stamp;
+        self.inv_f = inv_f;
         let pixel_area = inv_f.0 * inv_f.1;
         let inv_pitch = inv_f.0.max(inv_f.1);
         for y in roi.y0..roi.y1 {
-            for x in roi.x0..roi.x1 {
-                let s = y * w + x;
-                if !fg.is_fg(s) || map.dist[s].is_finite() || self.label[s] == stamp {
+            let row = y * w;
+            let mut x = roi.x0;
+            while x < roi.x1 {
+                // Sixteen pixels at a time while none is unreached foreground.
+                let end = (x + 16).min(roi.x1);
+                let open = (row + x..row + end).fold(false, |o, s| {
+                    o | ((fg.depth_m[s] > 0.0) & !map.dist[s].is_finite())
+                });
+                if !open {
+                    x = end;
                     continue;
                 }
-                // One island: flood over the graph's edges.
-                self.stack.clear();
-                self.border.clear();
-                self.stack.push(s as u32);
-                self.label[s] = stamp;
-                let mut area = 0.0f32;
-                let mut zmin = f32::INFINITY;
-                let mut bbox = Roi {
-                    x0: x,
-                    y0: y,
-                    x1: x + 1,
-                    y1: y + 1,
-                };
-                let mut head = 0;
-                let mut inside = [0usize; 4];
-                let hinting = hints.iter().any(|h| h.is_some());
-                let mut moments = Moments::default();
-                while head < self.stack.len() {
-                    let p = self.stack[head] as usize;
-                    head += 1;
-                    for (c, h) in inside.iter_mut().zip(&hints) {
-                        if let Some(h) = h {
-                            *c += (h[p] != 0) as usize;
+                for x in x..end {
+                    let s = row + x;
+                    if !fg.is_fg(s) || map.dist[s].is_finite() || self.label[s] == stamp {
+                        continue;
+                    }
+                    // One island: flood over the graph's edges.
+                    self.stack.clear();
+                    self.border.clear();
+                    self.stack.push(s as u32);
+                    self.label[s] = stamp;
+                    let mut area = 0.0f32;
+                    let mut zmin = f32::INFINITY;
+                    let mut bbox = Roi {
+                        x0: x,
+                        y0: y,
+                        x1: x + 1,
+                        y1: y + 1,
+                    };
+                    let mut head = 0;
+                    let mut inside = [0usize; 4];
+                    let hinting = hints.iter().any(|h| h.is_some());
+                    let mut moments = Moments::default();
+                    while head < self.stack.len() {
+                        let p = self.stack[head] as usize;
+                        head += 1;
+                        for (c, h) in inside.iter_mut().zip(&hints) {
+                            if let Some(h) = h {
+                                *c += (h[p] != 0) as usize;
+                            }
+                        }
+                        let z = fg.depth_m[p];
+                        if hinting {
+                            let q = fg.points[p];
+                            moments.add([q[0] as f64, q[1] as f64, q[2] as f64]);
+                        }
+                        area += z * z * pixel_area;
+                        zmin = zmin.min(z);
+                        let (px, py) = (p % w, p / w);
+                        bbox.x0 = bbox.x0.min(px);
+                        bbox.x1 = bbox.x1.max(px + 1);
+                        bbox.y0 = bbox.y0.min(py);
+                        bbox.y1 = bbox.y1.max(py + 1);
+                        let ws = &graph.weights[p];
+                        let mut open = false;
+                        for (k, &wk) in ws.iter().enumerate() {
+                            if wk == NO_EDGE {
+                                open = true;
+                                continue;
+                            }
+                            let q = graph.neighbour(p, k);
+                            if self.label[q] != stamp {
+                                self.label[q] = stamp;
+                                self.stack.push(q as u32);
+                            }
+                        }
+                        let mut b = graph.bridge_head[p];
+                        while b != NO_BRIDGE {
+                            let br = graph.bridges[b as usize];
+                            let q = br.to as usize;
+                            if self.label[q] != stamp && !map.dist[q].is_finite() {
+                                self.label[q] = stamp;
+                                self.stack.push(q as u32);
+                            }
+                            b = br.next;
+                        }
+                        if open {
+                            self.border.push(p as u32);
                         }
                     }
-                    let z = fg.depth_m[p];
-                    if hinting {
-                        let q = fg.points[p];
-                        moments.add([q[0] as f64, q[1] as f64, q[2] as f64]);
+                    // The limb holding most of the island, if it holds half of it (a
+                    // piece of a limb known from the last frame may be smaller).
+                    let pixels = self.stack.len();
+                    let hint = (0..4)
+                        .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
+                        .max_by_key(|&k| (inside[k], usize::MAX - k));
+                    let least = if hint.is_some() {
+                        config.island_limb_min_area_m2
+                    } else {
+                        min_area_m2
+                    };
+                    if area < least || self.border.is_empty() {
+                        continue;
                     }
-                    area += z * z * pixel_area;
-                    zmin = zmin.min(z);
-                    let (px, py) = (p % w, p / w);
-                    bbox.x0 = bbox.x0.min(px);
-                    bbox.x1 = bbox.x1.max(px + 1);
-                    bbox.y0 = bbox.y0.min(py);
-                    bbox.y1 = bbox.y1.max(py + 1);
-                    let ws = &graph.weights[p];
-                    let mut open = false;
-                    for (k, &wk) in ws.iter().enumerate() {
-                        if wk == NO_EDGE {
-                            open = true;
-                            continue;
-                        }
-                        let q = graph.neighbour(p, k);
-                        if self.label[q] != stamp {
-                            self.label[q] = stamp;
-                            self.stack.push(q as u32);
-                        }
+                    let reach = (max_gap_m / (zmin * inv_pitch).max(1e-6)).min(256.0) as usize + 1;
+                    let window = bbox.expanded(reach, fg.width, fg.height).intersection(&roi);
+                    let gaps = (max_gap_m, slack_m, attachments);
+                    let mut joined = 0;
+                    if let Some(k) = hint {
+                        let weight = config.island_limb_axis_weight;
+                        self.axis = (weight > 0.0).then(|| island_axis(&moments)).flatten().map(
+                            |(centre, dir)| PieceAxis {
+                                centre,
+                                dir,
+                                weight,
+                                front_m: config.island_limb_front_margin_m,
+                            },
+                        );
+                        joined = self.join(graph, fg, map, window, reach, gaps, Some((k, &hints)));
+                        self.axis = None;
                     }
-                    let mut b = graph.bridge_head[p];
-                    while b != NO_BRIDGE {
-                        let br = graph.bridges[b as usize];
-                        let q = br.to as usize;
-                        if self.label[q] != stamp && !map.dist[q].is_finite() {
-                            self.label[q] = stamp;
-                            self.stack.push(q as u32);
-                        }
-                        b = br.next;
+                    if joined == 0 {
+                        joined = self.join(graph, fg, map, window, reach, gaps, None);
                     }
-                    if open {
-                        self.border.push(p as u32);
+                    if joined == usize::MAX {
+                        return self.added;
                     }
                 }
-                // The limb holding most of the island, if it holds half of it (a
-                // piece of a limb known from the last frame may be smaller).
-                let pixels = self.stack.len();
-                let hint = (0..4)
-                    .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
-                    .max_by_key(|&k| (inside[k], usize::MAX - k));
-                let least = if hint.is_some() {
-                    config.island_limb_min_area_m2
-                } else {
-                    min_area_m2
-                };
-                if area < least || self.border.is_empty() {
-                    continue;
-                }
-                let reach = (max_gap_m / (zmin * inv_pitch).max(1e-6)).min(256.0) as usize + 1;
-                let window = bbox.expanded(reach, fg.width, fg.height).intersection(&roi);
-                let gaps = (max_gap_m, slack_m, attachments);
-                let mut joined = 0;
-                if let Some(k) = hint {
-                    let weight = config.island_limb_axis_weight;
-                    self.axis = (weight > 0.0).then(|| island_axis(&moments)).flatten().map(
-                        |(centre, dir)| PieceAxis {
-                            centre,
-                            dir,
-                            weight,
-                            front_m: config.island_limb_front_margin_m,
-                        },
-                    );
-                    joined = self.join(graph, fg, map, window, reach, gaps, Some((k, &hints)));
-                    self.axis = None;
-                }
-                if joined == 0 {
-                    joined = self.join(graph, fg, map, window, reach, gaps, None);
-                }
-                if joined == usize::MAX {
-                    return self.added;
-                }
+                x = end;
             }
         }
         self.added
+    }
+
+    /// The targets of a join in `window`: the reached pixels with a missing edge
+    /// (the reached set's border), with `only` those inside its limb's map and
+    /// outside the others'; in row order, with where each row starts and the rows
+    /// holding any.
+    fn gather_targets(
+        &mut self,
+        graph: &Graph,
+        fg: &Foreground,
+        map: &GeodesicMap,
+        window: Roi,
+        only: Option<(usize, &[Option<&[u16]>; 4])>,
+    ) {
+        let w = fg.width;
+        self.targets.clear();
+        self.rows_held.clear();
+        for y in window.y0..window.y1 {
+            let start = self.targets.len();
+            self.row_start[y] = start as u32;
+            for q in y * w + window.x0..y * w + window.x1 {
+                // (Branch-free: most pixels are reached with all their edges.)
+                let open = graph.weights[q]
+                    .iter()
+                    .fold(false, |o, &v| o | (v == NO_EDGE));
+                if open & fg.is_fg(q) & map.dist[q].is_finite()
+                    && only.is_none_or(|(k, hs)| {
+                        hs.iter().enumerate().all(|(j, h)| match h {
+                            Some(h) => (h[q] != 0) == (j == k),
+                            None => true,
+                        })
+                    })
+                {
+                    self.targets.push(q as u32);
+                }
+            }
+            if self.targets.len() > start {
+                self.rows_held.push(y as u32);
+            }
+        }
+        self.row_start[window.y1] = self.targets.len() as u32;
+        self.ray_max = ray_max(fg, &self.targets);
     }
 
     /// Bridges the current island (its border in `self.border`) to the reached
@@ -265,87 +336,32 @@ impl Islands {
     ) -> usize {
         let max_attachments = max_attachments.clamp(1, MAX_ANCHORS);
         let axis = self.axis;
-        let w = fg.width;
-        self.targets.clear();
-        // Targets in row order, with where each row of the window starts.
-        let rows = window.y1 - window.y0;
-        for y in window.y0..window.y1 {
-            self.row_start[y - window.y0] = self.targets.len() as u32;
-            for x in window.x0..window.x1 {
-                let q = y * w + x;
-                if fg.is_fg(q)
-                    && map.dist[q].is_finite()
-                    && graph.weights[q].contains(&NO_EDGE)
-                    && only.is_none_or(|(k, hs)| {
-                        hs.iter().enumerate().all(|(j, h)| match h {
-                            Some(h) => (h[q] != 0) == (j == k),
-                            None => true,
-                        })
-                    })
-                {
-                    self.targets.push(q as u32);
-                }
-            }
-        }
-        self.row_start[rows] = self.targets.len() as u32;
+        self.gather_targets(graph, fg, map, window, only);
         if self.targets.is_empty() {
             return 0;
         }
         self.pairs.clear();
         let limit2 = max_gap_m * max_gap_m;
+        let search = Search {
+            fg,
+            targets: &self.targets,
+            row_start: &self.row_start,
+            rows_held: &self.rows_held,
+            window,
+            reach,
+            limit2,
+            axis,
+            inv_f: self.inv_f,
+            ray_max: self.ray_max,
+        };
         for &a in &self.border {
-            let a_us = a as usize;
-            let pa = fg.points[a_us];
-            let (ax, ay) = (a_us % w, a_us / w);
-            // Only targets within `reach` pixels (the gap's extent at the island's
-            // nearest depth) can be within the gap.
-            let r0 = ay.saturating_sub(reach).max(window.y0) - window.y0;
-            let r1 = (ay + reach + 1).min(window.y1) - window.y0;
-            let (xlo, xhi) = (ax.saturating_sub(reach), ax + reach);
-            let mut best = (u32::MAX, limit2);
-            for r in r0..r1 {
-                let row = &self.targets[self.row_start[r] as usize..self.row_start[r + 1] as usize];
-                for &b in row {
-                    let bx = b as usize % w;
-                    if bx < xlo {
-                        continue;
-                    }
-                    if bx > xhi {
-                        break;
-                    }
-                    let pb = fg.points[b as usize];
-                    let d = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
-                    let mut d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    if let Some(ax) = axis {
-                        // A limb's piece: not to what lies in front of it (the
-                        // forearm that cut it off), and the farther from its own
-                        // axis, the less (its forearm goes on along it).
-                        if d2 > limit2 || pb[2] < pa[2] - ax.front_m {
-                            continue;
-                        }
-                        let e = [
-                            pb[0] - ax.centre[0],
-                            pb[1] - ax.centre[1],
-                            pb[2] - ax.centre[2],
-                        ];
-                        let u = ax.dir;
-                        let t = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
-                        let off = [e[0] - t * u[0], e[1] - t * u[1], e[2] - t * u[2]];
-                        let perp = (off[0] * off[0] + off[1] * off[1] + off[2] * off[2]).sqrt();
-                        let cost = d2.sqrt() + ax.weight * perp;
-                        d2 = cost * cost;
-                        if best.0 == u32::MAX || d2 < best.1 {
-                            best = (b, d2);
-                        }
-                        continue;
-                    }
-                    if d2 < best.1 {
-                        best = (b, d2);
-                    }
-                }
-            }
-            if best.0 != u32::MAX {
-                self.pairs.push((a, best.0, best.1));
+            let best = if self.plain {
+                search.nearest_scan(a as usize)
+            } else {
+                search.nearest(a as usize)
+            };
+            if let Some((b, d2)) = best {
+                self.pairs.push((a, b, d2));
             }
         }
         if self.pairs.is_empty() {
@@ -399,6 +415,181 @@ impl Islands {
             }
         }
         n
+    }
+}
+
+/// The nearest reached target of one island border pixel, for [`Islands::join`].
+struct Search<'a> {
+    fg: &'a Foreground,
+    /// Targets in row order; `row_start[y]..row_start[y + 1]` those of image row y.
+    targets: &'a [u32],
+    row_start: &'a [u32],
+    /// The image rows holding targets, in order.
+    rows_held: &'a [u32],
+    window: Roi,
+    /// Targets farther than this many pixels in x or y are not looked at.
+    reach: usize,
+    limit2: f32,
+    axis: Option<PieceAxis>,
+    inv_f: (f32, f32),
+    /// The largest |ray| = |p| / z over the targets (see [`ray_max`]).
+    ray_max: f32,
+}
+
+/// The largest `|p| / p.z` over the targets' points: with it, a point `a` lies at
+/// least `a.z · |Δ| / ray_max` from any target, `Δ` the two pixels' offset in
+/// normalised image coordinates (`(Δx / fx, Δy / fy)`). The distance from `a` to
+/// the ray through target `b` is `|a| sin θ`, and `sin θ = |r_a × r_b| / (|r_a|
+/// |r_b|)` with `r = (u, v, 1)`, whose cross product has `(Δv, −Δu)` among its
+/// components; `|a| = a.z |r_a|`.
+fn ray_max(fg: &Foreground, targets: &[u32]) -> f32 {
+    let mut m = 1.0f32;
+    for &b in targets {
+        let p = fg.points[b as usize];
+        let (u, v) = (p[0] / p[2], p[1] / p[2]);
+        m = m.max(1.0 + u * u + v * v);
+    }
+    m.sqrt()
+}
+
+impl Search<'_> {
+    /// The pair's cost (squared) from border pixel `pa` to target `b`: the squared
+    /// 3D distance, or under a piece's axis rule the squared distance plus the
+    /// target's offset from the axis; `None` when `b` may not be joined.
+    #[inline(always)]
+    fn cost2(&self, pa: [f32; 3], b: u32) -> Option<f32> {
+        let pb = self.fg.points[b as usize];
+        let d = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
+        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let Some(ax) = self.axis else {
+            return (d2 < self.limit2).then_some(d2);
+        };
+        // A limb's piece: not to what lies in front of it (the forearm that cut it
+        // off), and the farther from its own axis, the less (its forearm goes on
+        // along it).
+        if d2 > self.limit2 || pb[2] < pa[2] - ax.front_m {
+            return None;
+        }
+        let e = [
+            pb[0] - ax.centre[0],
+            pb[1] - ax.centre[1],
+            pb[2] - ax.centre[2],
+        ];
+        let u = ax.dir;
+        let t = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
+        let off = [e[0] - t * u[0], e[1] - t * u[1], e[2] - t * u[2]];
+        let perp = (off[0] * off[0] + off[1] * off[1] + off[2] * off[2]).sqrt();
+        let cost = d2.sqrt() + ax.weight * perp;
+        Some(cost * cost)
+    }
+
+    /// The target of least cost from border pixel `a` (ties to the lowest index)
+    /// among those within `reach` pixels, and its cost: every one of them looked at.
+    fn nearest_scan(&self, a: usize) -> Option<(u32, f32)> {
+        let (w, window, reach) = (self.fg.width, self.window, self.reach);
+        let pa = self.fg.points[a];
+        let (ax, ay) = (a % w, a / w);
+        let r0 = ay.saturating_sub(reach).max(window.y0);
+        let r1 = (ay + reach + 1).min(window.y1);
+        let (xlo, xhi) = (
+            ax.saturating_sub(reach).max(window.x0),
+            (ax + reach).min(window.x1 - 1),
+        );
+        let mut best: Option<(u32, f32)> = None;
+        for r in r0..r1 {
+            let row = &self.targets[self.row_start[r] as usize..self.row_start[r + 1] as usize];
+            for &b in row {
+                let bx = b as usize % w;
+                if bx < xlo {
+                    continue;
+                }
+                if bx > xhi {
+                    break;
+                }
+                if let Some(c) = self.cost2(pa, b) {
+                    if best.is_none_or(|(_, bc)| c < bc) {
+                        best = Some((b, c));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// [`Search::nearest_scan`]'s answer, looking only where it can be: rows
+    /// outward from the pixel's own and, in each, the columns whose targets may
+    /// still beat the best so far by the lower bound of [`ray_max`] (a cost is
+    /// never below the 3D distance).
+    fn nearest(&self, a: usize) -> Option<(u32, f32)> {
+        let (w, window, reach) = (self.fg.width, self.window, self.reach);
+        let pa = self.fg.points[a];
+        let (ax, ay) = (a % w, a / w);
+        let (xlo, xhi) = (
+            ax.saturating_sub(reach).max(window.x0),
+            (ax + reach).min(window.x1 - 1),
+        );
+        // The bound's scale, a little low for rounding: distance ≥ k · |Δ pixels|
+        // along x (y) with k = z / (f ray_max).
+        let k = 0.999 * pa[2] / self.ray_max;
+        let (kx, ky) = (k * self.inv_f.0, k * self.inv_f.1);
+        if !(kx > 0.0 && ky > 0.0) {
+            return self.nearest_scan(a);
+        }
+        // Window rows within reach: those held from `lo`, the pixel's own from
+        // `mid`, to `hi`.
+        let r_own = ay;
+        let r0 = ay.saturating_sub(reach).max(window.y0) as u32;
+        let r1 = (ay + reach + 1).min(window.y1) as u32;
+        let held = self.rows_held;
+        let lo = held.partition_point(|&r| r < r0);
+        let mid = held.partition_point(|&r| r < r_own as u32);
+        let hi = held.partition_point(|&r| r < r1);
+        let mut best: Option<(u32, f32)> = None;
+        // Rows below, then above, each outward until no target there can be
+        // within the best cost so far.
+        let visit = |r: u32, best: &mut Option<(u32, f32)>| -> bool {
+            let bound = best.map_or(self.limit2, |(_, c)| c.min(self.limit2));
+            let ry = ky * (r as f32 - r_own as f32).abs();
+            let room = bound - ry * ry;
+            if room < 0.0 {
+                return false;
+            }
+            // Columns within room: |Δx| ≤ sqrt(room) / kx.
+            let dx = ((room.sqrt() / kx) as usize).saturating_add(1);
+            let (x0, x1) = (
+                xlo.max(ax.saturating_sub(dx)),
+                xhi.min(ax.saturating_add(dx)),
+            );
+            let row = &self.targets
+                [self.row_start[r as usize] as usize..self.row_start[r as usize + 1] as usize];
+            let from = row.partition_point(|&b| (b as usize % w) < x0);
+            for &b in &row[from..] {
+                if b as usize % w > x1 {
+                    break;
+                }
+                if let Some(c) = self.cost2(pa, b) {
+                    let better = match *best {
+                        None => true,
+                        Some((bb, bc)) => c < bc || (c == bc && b < bb),
+                    };
+                    if better {
+                        *best = Some((b, c));
+                    }
+                }
+            }
+            true
+        };
+        for &r in &held[mid..hi] {
+            if !visit(r, &mut best) {
+                break;
+            }
+        }
+        for &r in held[lo..mid].iter().rev() {
+            if !visit(r, &mut best) {
+                break;
+            }
+        }
+        best
     }
 }
 
@@ -768,5 +959,75 @@ mod tests {
         let (fg, mut g, inv) = scene(&depth, w, h);
         geodesic_grid(&g, src, &mut heap, &mut map);
         assert_eq!(isl.bridge(&mut g, &fg, &map, inv, &cfg(0.0)), 0);
+    }
+
+    proptest::proptest! {
+        /// The pruned search for each island pixel's nearest target makes the same
+        /// bridges as the scan of every target within reach, bit for bit: random
+        /// boxes at random depths over a slab (a wide field of view, 100 px focal
+        /// length over 120 px, for the bound's ray factor), with and without a
+        /// limb's hint, under the plain and the axis rule.
+        #[test]
+        fn pruned_search_matches_the_full_scan(seed in proptest::prelude::any::<u64>(),
+                                               boxes in 1usize..12, hinted in proptest::prelude::any::<bool>(),
+                                               axis in proptest::prelude::any::<bool>()) {
+            let (w, h) = (120, 90);
+            let mut st = seed | 1;
+            let mut rnd = move |n: usize| {
+                st ^= st << 13;
+                st ^= st >> 7;
+                st ^= st << 17;
+                (st >> 33) as usize % n.max(1)
+            };
+            let mut depth = vec![0u16; w * h];
+            let slab = 1500 + rnd(1500) as u16;
+            for y in 20..90 {
+                for x in 30 + rnd(10)..90 + rnd(20) {
+                    depth[y * w + x] = slab + (rnd(3) as u16) * 7;
+                }
+            }
+            for _ in 0..boxes {
+                let (x0, y0) = (rnd(110), rnd(80));
+                let (x1, y1) = ((x0 + 2 + rnd(30)).min(w), (y0 + 2 + rnd(25)).min(h));
+                let z = 600 + rnd(3000) as u16;
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        depth[y * w + x] = z;
+                    }
+                }
+            }
+            let mut limb = vec![0u16; w * h];
+            let (lx, ly) = (rnd(100), rnd(70));
+            for y in ly..(ly + 30).min(h) {
+                for x in lx..(lx + 40).min(w) {
+                    limb[y * w + x] = 1;
+                }
+            }
+            let c = GraphConfig {
+                island_min_area_m2: 0.0005,
+                island_limb_min_area_m2: 0.0002,
+                island_max_gap_m: 0.2 + rnd(40) as f32 * 0.01,
+                island_slack_m: rnd(3) as f32 * 0.01,
+                island_limb_axis_weight: if axis { 0.5 } else { 0.0 },
+                ..Default::default()
+            };
+            let hints = if hinted { [None, Some(&limb[..]), None, None] } else { [None; 4] };
+            let mut heap = RadixHeap::new(w * h);
+            let mut out = Vec::new();
+            for plain in [true, false] {
+                let (fg, mut g, inv) = scene(&depth, w, h);
+                let Some(src) = (0..w * h).find(|&i| fg.is_fg(i) && !g.weights[i].contains(&NO_EDGE)) else {
+                    return Ok(());
+                };
+                let mut map = GeodesicMap::new(w * h);
+                geodesic_grid(&g, src, &mut heap, &mut map);
+                let mut isl = Islands::new(w, h);
+                isl.plain = plain;
+                let n = isl.bridge_hinted(&mut g, &fg, &map, inv, &c, hints);
+                let bits: Vec<(u32, u32)> = g.bridges.iter().map(|b| (b.to, b.weight.to_bits())).collect();
+                out.push((n, bits));
+            }
+            proptest::prop_assert_eq!(&out[0], &out[1]);
+        }
     }
 }

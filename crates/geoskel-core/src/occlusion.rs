@@ -300,7 +300,18 @@ pub struct SegmentMaps {
     tmp: Vec<u16>,
     tmp2: Vec<u16>,
     stack: crate::buf::Buf<u32>,
+    /// Per row: the columns splatted to by the last propagation, from and to
+    /// (`usize::MAX, 0` where none).
+    spans: Vec<(usize, usize)>,
+    /// Per row: the columns the propagation's closing and opening cover, from and
+    /// to (exclusive).
+    cols: Vec<(usize, usize)>,
 }
+
+/// How far from the pixels a propagation splatted to its holes are looked for,
+/// pixels. (Looked for in the whole box around them before: the same results on
+/// the 32 real recordings from 8 on; 25 frames differ at 4, 0.3 mm worse at 2.)
+const HOLE_REACH: usize = 8;
 
 /// A bounding box being accumulated pixel by pixel.
 #[derive(Clone, Copy)]
@@ -345,6 +356,8 @@ impl SegmentMaps {
             tmp: vec![0; n],
             tmp2: vec![0; n],
             stack: crate::buf::Buf::with_capacity(n),
+            spans: vec![(usize::MAX, 0); height],
+            cols: vec![(0, 0); height],
         }
     }
 
@@ -478,7 +491,8 @@ impl SegmentMaps {
             m.valid = false;
             return;
         }
-        // Splat into tmp (all zero outside what this function touches).
+        // Splat into tmp (all zero outside what this function touches), noting
+        // each row's columns.
         let mut bounds = Bounds::EMPTY;
         for y in src.y0..src.y1 {
             for x in src.x0..src.x1 {
@@ -496,6 +510,8 @@ impl SegmentMaps {
                 let t = self.tmp[j];
                 self.tmp[j] = if t == 0 { v } else { t.min(v) };
                 bounds.add(tx, ty);
+                let s = &mut self.spans[ty];
+                *s = (s.0.min(tx), s.1.max(tx));
             }
         }
         if bounds.is_empty() {
@@ -504,9 +520,23 @@ impl SegmentMaps {
         }
         let dst = bounds.roi().expanded(2, w, h);
         // Where a stretching flow left holes, look back: the source of pixel q is
-        // the fixed point of p = q − disp(p) (three steps from p = q).
+        // the fixed point of p = q − disp(p) (three steps from p = q). Holes lie
+        // between splatted pixels: only pixels within HOLE_REACH of a row's
+        // splatted columns, in it or the rows HOLE_REACH above and below, are
+        // looked at.
         for y in dst.y0..dst.y1 {
-            for x in dst.x0..dst.x1 {
+            let (mut lo, mut hi) = (usize::MAX, 0);
+            for r in y.saturating_sub(HOLE_REACH)..(y + HOLE_REACH + 1).min(h) {
+                let s = self.spans[r];
+                lo = lo.min(s.0);
+                hi = hi.max(s.1);
+            }
+            if lo > hi {
+                continue;
+            }
+            let x0 = lo.saturating_sub(HOLE_REACH).max(dst.x0);
+            let x1 = (hi + HOLE_REACH + 1).min(dst.x1);
+            for x in x0..x1 {
                 let j = y * w + x;
                 if self.tmp[j] != 0 {
                     continue;
@@ -534,19 +564,43 @@ impl SegmentMaps {
                 }
             }
         }
+        // What the closing and opening below can make non-zero: the pixels within
+        // one of what the look-back reached (all else stays zero), with a margin.
+        let reach = HOLE_REACH + 2;
+        for y in dst.y0..dst.y1 {
+            let (mut lo, mut hi) = (usize::MAX, 0);
+            for r in y.saturating_sub(reach)..(y + reach + 1).min(h) {
+                let s = self.spans[r];
+                lo = lo.min(s.0);
+                hi = hi.max(s.1);
+            }
+            self.cols[y] = if lo > hi {
+                (dst.x0, dst.x0)
+            } else {
+                (
+                    lo.saturating_sub(reach).max(dst.x0),
+                    (hi + reach + 1).min(dst.x1),
+                )
+            };
+        }
+        for s in &mut self.spans[dst.y0..dst.y1] {
+            *s = (usize::MAX, 0);
+        }
         m.clear(w);
         // Closing (dilate tmp → values, erode values → tmp), then opening (erode
         // tmp → tmp2; the closed map's pixels next to what survived, tmp2 ⊕ tmp →
         // values). Values are the pixels' own; filled holes take their smallest
         // neighbour's.
-        dilate(&self.tmp, &mut m.values, w, h, dst);
-        erode(&m.values, &mut self.tmp, w, h, dst);
-        erode(&self.tmp, &mut self.tmp2, w, h, dst);
-        reconstruct(&self.tmp2, &self.tmp, &mut m.values, w, h, dst);
+        let rows = (dst.y0, dst.y1);
+        let cols = &self.cols;
+        dilate(&self.tmp, &mut m.values, w, h, rows, cols);
+        erode(&m.values, &mut self.tmp, w, h, rows, cols);
+        erode(&self.tmp, &mut self.tmp2, w, h, rows, cols);
+        reconstruct(&self.tmp2, &self.tmp, &mut m.values, w, h, rows, cols);
         // Keep foreground pixels; scratch back to zero.
         let mut bounds = Bounds::EMPTY;
         for y in dst.y0..dst.y1 {
-            for x in dst.x0..dst.x1 {
+            for x in cols[y].0..cols[y].1 {
                 let i = y * w + x;
                 let v = if fg.is_fg(i) { m.values[i] } else { 0 };
                 m.values[i] = v;
@@ -904,9 +958,16 @@ impl SegmentMaps {
 
 /// 3×3 dilation over `r`: nonzero pixels keep their value, zero ones take their
 /// smallest nonzero neighbour's.
-fn dilate(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
-    for y in r.y0..r.y1 {
-        for x in r.x0..r.x1 {
+fn dilate(
+    src: &[u16],
+    dst: &mut [u16],
+    w: usize,
+    h: usize,
+    rows: (usize, usize),
+    cols: &[(usize, usize)],
+) {
+    for y in rows.0..rows.1 {
+        for x in cols[y].0..cols[y].1 {
             let own = src[y * w + x];
             if own != 0 {
                 dst[y * w + x] = own;
@@ -946,9 +1007,16 @@ pub(crate) fn pixel_of(x: f32, n: usize) -> Option<usize> {
 
 /// 3×3 erosion over `r`: a pixel stays (with its own value) when its whole 3×3
 /// neighbourhood inside the image is nonzero.
-fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
-    for y in r.y0..r.y1 {
-        for x in r.x0..r.x1 {
+fn erode(
+    src: &[u16],
+    dst: &mut [u16],
+    w: usize,
+    h: usize,
+    rows: (usize, usize),
+    cols: &[(usize, usize)],
+) {
+    for y in rows.0..rows.1 {
+        for x in cols[y].0..cols[y].1 {
             let v = src[y * w + x];
             let mut keep = v != 0;
             if keep {
@@ -969,9 +1037,17 @@ fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
 /// The pixels of `orig` with a nonzero pixel of `eroded` in their 3×3
 /// neighbourhood, with `orig`'s values (the dilation of an erosion, kept inside the
 /// original).
-fn reconstruct(eroded: &[u16], orig: &[u16], dst: &mut [u16], w: usize, h: usize, r: Roi) {
-    for y in r.y0..r.y1 {
-        for x in r.x0..r.x1 {
+fn reconstruct(
+    eroded: &[u16],
+    orig: &[u16],
+    dst: &mut [u16],
+    w: usize,
+    h: usize,
+    rows: (usize, usize),
+    cols: &[(usize, usize)],
+) {
+    for y in rows.0..rows.1 {
+        for x in cols[y].0..cols[y].1 {
             let v = orig[y * w + x];
             let mut near = false;
             if v != 0 {

@@ -591,12 +591,15 @@ impl SegmentMaps {
         // tmp → tmp2; the closed map's pixels next to what survived, tmp2 ⊕ tmp →
         // values). Values are the pixels' own; filled holes take their smallest
         // neighbour's.
-        let rows = (dst.y0, dst.y1);
         let cols = &self.cols;
-        dilate(&self.tmp, &mut m.values, w, h, rows, cols);
-        erode(&m.values, &mut self.tmp, w, h, rows, cols);
-        erode(&self.tmp, &mut self.tmp2, w, h, rows, cols);
-        reconstruct(&self.tmp2, &self.tmp, &mut m.values, w, h, rows, cols);
+        let over = Spans {
+            rows: (dst.y0, dst.y1),
+            cols,
+        };
+        dilate(&self.tmp, &mut m.values, w, h, over);
+        erode(&m.values, &mut self.tmp, w, h, over);
+        erode(&self.tmp, &mut self.tmp2, w, h, over);
+        reconstruct(&self.tmp2, &self.tmp, &mut m.values, w, h, over);
         // Keep foreground pixels; scratch back to zero.
         let mut bounds = Bounds::EMPTY;
         for y in dst.y0..dst.y1 {
@@ -956,18 +959,19 @@ impl SegmentMaps {
     }
 }
 
-/// 3×3 dilation over `r`: nonzero pixels keep their value, zero ones take their
-/// smallest nonzero neighbour's.
-fn dilate(
-    src: &[u16],
-    dst: &mut [u16],
-    w: usize,
-    h: usize,
+/// Rows `rows.0..rows.1`, each over its own columns `cols[y].0..cols[y].1`: where
+/// the morphology of [`SegmentMaps::propagate_with`] runs.
+#[derive(Clone, Copy)]
+struct Spans<'a> {
     rows: (usize, usize),
-    cols: &[(usize, usize)],
-) {
-    for y in rows.0..rows.1 {
-        for x in cols[y].0..cols[y].1 {
+    cols: &'a [(usize, usize)],
+}
+
+/// 3×3 dilation over `over`: nonzero pixels keep their value, zero ones take their
+/// smallest nonzero neighbour's.
+fn dilate(src: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
+    for y in over.rows.0..over.rows.1 {
+        for x in over.cols[y].0..over.cols[y].1 {
             let own = src[y * w + x];
             if own != 0 {
                 dst[y * w + x] = own;
@@ -1005,18 +1009,11 @@ pub(crate) fn pixel_of(x: f32, n: usize) -> Option<usize> {
     }
 }
 
-/// 3×3 erosion over `r`: a pixel stays (with its own value) when its whole 3×3
+/// 3×3 erosion over `over`: a pixel stays (with its own value) when its whole 3×3
 /// neighbourhood inside the image is nonzero.
-fn erode(
-    src: &[u16],
-    dst: &mut [u16],
-    w: usize,
-    h: usize,
-    rows: (usize, usize),
-    cols: &[(usize, usize)],
-) {
-    for y in rows.0..rows.1 {
-        for x in cols[y].0..cols[y].1 {
+fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
+    for y in over.rows.0..over.rows.1 {
+        for x in over.cols[y].0..over.cols[y].1 {
             let v = src[y * w + x];
             let mut keep = v != 0;
             if keep {
@@ -1034,20 +1031,12 @@ fn erode(
     }
 }
 
-/// The pixels of `orig` with a nonzero pixel of `eroded` in their 3×3
+/// Over `over`: the pixels of `orig` with a nonzero pixel of `eroded` in their 3×3
 /// neighbourhood, with `orig`'s values (the dilation of an erosion, kept inside the
 /// original).
-fn reconstruct(
-    eroded: &[u16],
-    orig: &[u16],
-    dst: &mut [u16],
-    w: usize,
-    h: usize,
-    rows: (usize, usize),
-    cols: &[(usize, usize)],
-) {
-    for y in rows.0..rows.1 {
-        for x in cols[y].0..cols[y].1 {
+fn reconstruct(eroded: &[u16], orig: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
+    for y in over.rows.0..over.rows.1 {
+        for x in over.cols[y].0..over.cols[y].1 {
             let v = orig[y * w + x];
             let mut near = false;
             if v != 0 {

@@ -1030,8 +1030,9 @@ const HUBER: f32 = 0.03;
 /// can be sampled bilinearly (`bounds`: x and y from, x and y to). On x86-64 with
 /// AVX2 the positions, samples and residuals of eight pixels are computed at once
 /// (gathered samples, the same IEEE operations as the plain path, lane by lane), and
-/// the sums then taken pixel by pixel in the same order: the same bits as
-/// [`Passes::cost_plain`] and [`Passes::normal_plain`].
+/// the sums taken four pixels at once into the four lanes of [`Lanes`], where the
+/// plain path adds them one by one: the same bits as [`Passes::cost_plain`] and
+/// [`Passes::normal_plain`].
 struct Passes<'a> {
     part: &'a PartPixels,
     i0: &'a [f32],

@@ -7,7 +7,10 @@
 //! renders the Kinect profile's hand passing in front of the body (the average
 //! person, 2 m) up to its `flow_frames`-th frame with the optical flow (default 5);
 //! `... replay -- track FILE` tracks them in order and prints the flow frames' and
-//! all frames' mean times. Under callgrind:
+//! all frames' mean times; `... replay -- loop FILE [seconds]` then tracks the
+//! flow frames again and again, each from its state before it, for that many
+//! seconds (default 20: for `perf record -e cpu-clock`) and prints their mean
+//! stage times. Under callgrind:
 //! `valgrind --tool=callgrind --toggle-collect='geoskel_core::tracker::Tracker::track' target/release/examples/replay track FILE`.
 
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
@@ -16,7 +19,8 @@ use std::io::{Read, Write};
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: replay write FILE [distance_m] [flow_frames] | replay track FILE";
+    let usage =
+        "usage: replay write FILE [distance_m] [flow_frames] | replay track FILE | replay loop FILE [seconds]";
     let (Some(mode), Some(file)) = (a.first(), a.get(1)) else {
         eprintln!("{usage}");
         std::process::exit(2);
@@ -58,7 +62,7 @@ fn main() {
             }
             eprintln!("{} frames with the flow written", flows);
         }
-        "track" => {
+        "track" | "loop" => {
             let mut bytes = Vec::new();
             std::fs::File::open(file)
                 .unwrap()
@@ -85,10 +89,13 @@ fn main() {
                 .collect();
             let (mut all, mut flow, mut frames, mut flows) = (0u64, 0u64, 0u64, 0u64);
             let mut with_flow = Vec::new();
+            // `loop`: each flow frame's tracker state before it, with its input.
+            let mut kept = Vec::new();
             for (i, f) in bytes[4 + 2 * n..].chunks_exact(frame_len).enumerate() {
                 let stamp = i64::from_le_bytes(f[..8].try_into().unwrap());
                 let depth = u16s(&f[8..8 + 2 * n]);
                 let rgb = &f[8 + 2 * n..];
+                let before = (mode == "loop").then(|| tracker.clone());
                 if listed.contains(&i) {
                     collected(&mut tracker, &depth, rgb, stamp, &mut pose);
                 } else {
@@ -103,6 +110,32 @@ fn main() {
                     flow += us;
                     flows += 1;
                     with_flow.push(i);
+                    if let Some(b) = before {
+                        kept.push((b, depth, rgb, stamp));
+                    }
+                }
+            }
+            if mode == "loop" && !kept.is_empty() {
+                // The flow frames again and again from their states, for a
+                // sampling profiler: only flow frames (and the states' copies) run.
+                let secs: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(20.0);
+                let t0 = std::time::Instant::now();
+                let mut t = kept[0].0.clone();
+                let (mut runs, mut sum) = (0u64, [0u64; 7]);
+                while t0.elapsed().as_secs_f64() < secs {
+                    for (b, depth, rgb, stamp) in &kept {
+                        t.clone_from(b);
+                        t.track(depth, Some(Intensity::Rgb8(rgb)), *stamp, &mut pose)
+                            .unwrap();
+                        for (s, (_, us)) in sum.iter_mut().zip(pose.timings.stages()) {
+                            *s += us as u64;
+                        }
+                        runs += 1;
+                    }
+                }
+                let names = pose.timings.stages().map(|(n, _)| n);
+                for (n, s) in names.iter().zip(sum) {
+                    println!("{n:>10}: {:.3} ms", s as f64 / runs as f64 / 1000.0);
                 }
             }
             println!("frames with the flow: {with_flow:?}");

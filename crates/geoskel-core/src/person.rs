@@ -71,6 +71,13 @@ pub struct PersonSelect {
     size: Vec<u32>,
     /// Part index of each root (`NO_PART` for specks).
     slot: Vec<u8>,
+    /// Each provisional label's run: its first pixel and its length (a label is
+    /// given to one run of pixels, in raster order), so that the passes after the
+    /// labelling visit the foreground run by run instead of the whole region.
+    runs: Vec<(u32, u32)>,
+    /// Passes 2 and 3 over every pixel of the region instead of run by run; for
+    /// tests (the reference the runs are held to).
+    pub(crate) plain: bool,
     parts: [Part; MAX_PARTS],
     /// Parts found in the last frame (before selection).
     pub last_parts: usize,
@@ -120,6 +127,8 @@ impl PersonSelect {
             parent: vec![0; n + 1],
             size: vec![0; n + 1],
             slot: vec![NO_PART; n + 1],
+            runs: vec![(0, 0); n + 1],
+            plain: false,
             parts: [Part::default(); MAX_PARTS],
             last_parts: 0,
             last_dropped: 0,
@@ -154,7 +163,15 @@ impl PersonSelect {
         let mut labels = 0u32;
         {
             let (label, parent, size) = (&mut self.label, &mut self.parent, &mut self.size);
-            let depth = &fg.depth_m;
+            let runs = &mut self.runs;
+            let depth = &fg.depth_m[..];
+            // Every index below is inside these (the region lies in the image; a
+            // pixel's neighbours above are read only below the region's first row,
+            // the left and right ones only inside its columns; at most one label
+            // per pixel).
+            let n = fg.width * fg.height;
+            assert!(roi.x1 <= w && roi.y1 * w <= n && depth.len() >= n && label.len() >= n);
+            assert!(parent.len() > n && size.len() > n && runs.len() > n);
             for y in roi.y0..roi.y1 {
                 let row = y * w;
                 let up = y > roi.y0;
@@ -163,8 +180,10 @@ impl PersonSelect {
                 // the last label above joined to it.
                 let mut run = 0u32;
                 let mut last = 0u32;
-                // The current run's pixels so far (added to its size when it ends).
+                // The current run's pixels so far (added to its size when it ends)
+                // and the last pixel's depth.
                 let mut run_len = 0u32;
+                let mut left = 0.0f32;
                 let mut x = roi.x0;
                 while x < roi.x1 {
                     // Eight pixels off the foreground at a time are passed over with
@@ -178,7 +197,8 @@ impl PersonSelect {
                         }
                     }
                     let i = row + x;
-                    let z = depth[i];
+                    // SAFETY: i < n (asserted above: x < roi.x1 <= w, y < roi.y1).
+                    let z = unsafe { *depth.get_unchecked(i) };
                     if !(z > 0.0) {
                         size[run as usize] += run_len;
                         run = 0;
@@ -187,24 +207,33 @@ impl PersonSelect {
                         continue;
                     }
                     // (A run's last pixel is foreground.)
-                    if run == 0 || !((depth[i - 1] - z).abs() < join) {
+                    if run == 0 || !((left - z).abs() < join) {
                         size[run as usize] += run_len;
                         labels += 1;
                         run = labels;
-                        parent[run as usize] = run;
+                        // SAFETY: labels <= pixels so far < n < parent.len() etc.
+                        unsafe {
+                            *parent.get_unchecked_mut(run as usize) = run;
+                            runs.get_unchecked_mut(run as usize).0 = i as u32;
+                        }
                         size[run as usize] = 0;
                         run_len = 0;
                         last = 0;
                     }
+                    left = z;
                     run_len += 1;
-                    label[i] = run;
+                    // SAFETY: i < n.
+                    unsafe { *label.get_unchecked_mut(i) = run };
                     if up {
                         let a = if x > roi.x0 { i - w - 1 } else { i - w };
                         let b = if x + 1 < roi.x1 { i - w + 1 } else { i - w };
                         for q in [a, i - w, b] {
-                            let zq = depth[q];
+                            // SAFETY: q is in the row above i's, inside the region's
+                            // columns (y > roi.y0 >= 0), so q < i < n.
+                            let zq = unsafe { *depth.get_unchecked(q) };
                             if zq > 0.0 && (zq - z).abs() < join {
-                                let lq = label[q];
+                                // SAFETY: as above.
+                                let lq = unsafe { *label.get_unchecked(q) };
                                 if lq != last {
                                     last = lq;
                                     union(parent, run, lq);
@@ -222,6 +251,9 @@ impl PersonSelect {
         let mut n_parts = 0usize;
         let mut overflow = false;
         for l in 1..=labels as usize {
+            // (A label's own size is still its run's length here: a root's grows
+            // only by labels after it.)
+            self.runs[l].1 = self.size[l];
             let p = self.parent[l] as usize;
             if p != l {
                 let r = self.parent[p];
@@ -259,19 +291,46 @@ impl PersonSelect {
         }
         // Pass 2: each part's surface, centroid and box.
         let mut area = [0.0f64; MAX_PARTS];
-        for y in roi.y0..roi.y1 {
-            for x in roi.x0..roi.x1 {
-                let i = y * w + x;
-                let Some(Some(s)) = self.part_of(fg, i) else {
+        if self.plain {
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    let i = y * w + x;
+                    let Some(Some(s)) = self.part_of(fg, i) else {
+                        continue;
+                    };
+                    let part = &mut self.parts[s as usize];
+                    let z = fg.depth_m[i] as f64;
+                    area[s as usize] += z * z;
+                    part.sx += x as f64;
+                    part.sy += y as f64;
+                    part.roi.x0 = part.roi.x0.min(x);
+                    part.roi.x1 = part.roi.x1.max(x + 1);
+                    part.roi.y0 = part.roi.y0.min(y);
+                    part.roi.y1 = part.roi.y1.max(y + 1);
+                }
+            }
+        } else {
+            // Run by run in label order, which is raster order: each part's sums
+            // take its pixels in the same order as the scan above (the
+            // coordinates' sums are of integers, exact in any order).
+            for l in 1..=labels as usize {
+                let s = self.slot[self.parent[l] as usize];
+                if s == NO_PART {
                     continue;
-                };
+                }
+                let (start, len) = (self.runs[l].0 as usize, self.runs[l].1 as usize);
+                let (x0, y) = (start % w, start / w);
                 let part = &mut self.parts[s as usize];
-                let z = fg.depth_m[i] as f64;
-                area[s as usize] += z * z;
-                part.sx += x as f64;
-                part.sy += y as f64;
-                part.roi.x0 = part.roi.x0.min(x);
-                part.roi.x1 = part.roi.x1.max(x + 1);
+                let a = &mut area[s as usize];
+                for &z in &fg.depth_m[start..start + len] {
+                    let z = z as f64;
+                    *a += z * z;
+                }
+                let (n, x0f) = (len as f64, x0 as f64);
+                part.sx += n * x0f + (n * (n - 1.0)) * 0.5;
+                part.sy += n * y as f64;
+                part.roi.x0 = part.roi.x0.min(x0);
+                part.roi.x1 = part.roi.x1.max(x0 + len);
                 part.roi.y0 = part.roi.y0.min(y);
                 part.roi.y1 = part.roi.y1.max(y + 1);
             }
@@ -343,24 +402,58 @@ impl PersonSelect {
         }
         // Drop the rest; box, count and centroid of what stays.
         let mut stats = crate::preprocess::Stats::new();
-        for y in roi.y0..roi.y1 {
-            for x in roi.x0..roi.x1 {
-                let i = y * w + x;
-                let Some(part) = self.part_of(fg, i) else {
-                    continue;
-                };
-                let keep_it = match part {
-                    None => {
-                        x >= keep_box.x0 && x < keep_box.x1 && y >= keep_box.y0 && y < keep_box.y1
+        if self.plain {
+            for y in roi.y0..roi.y1 {
+                for x in roi.x0..roi.x1 {
+                    let i = y * w + x;
+                    let Some(part) = self.part_of(fg, i) else {
+                        continue;
+                    };
+                    let keep_it = match part {
+                        None => {
+                            x >= keep_box.x0
+                                && x < keep_box.x1
+                                && y >= keep_box.y0
+                                && y < keep_box.y1
+                        }
+                        Some(s) => kept[s as usize],
+                    };
+                    if !keep_it {
+                        fg.depth_m[i] = 0.0;
+                        self.last_dropped += 1;
+                        continue;
                     }
-                    Some(s) => kept[s as usize],
-                };
-                if !keep_it {
-                    fg.depth_m[i] = 0.0;
-                    self.last_dropped += 1;
-                    continue;
+                    stats.add(x, y, fg.points[i]);
                 }
-                stats.add(x, y, fg.points[i]);
+            }
+        } else {
+            // Run by run, in raster order as above (one sum over all that stays).
+            for l in 1..=labels as usize {
+                let s = self.slot[self.parent[l] as usize];
+                let (start, len) = (self.runs[l].0 as usize, self.runs[l].1 as usize);
+                let (x0, y) = (start % w, start / w);
+                let (lo, hi) = if s != NO_PART {
+                    if kept[s as usize] {
+                        (x0, x0 + len)
+                    } else {
+                        (x0, x0)
+                    }
+                } else if y >= keep_box.y0 && y < keep_box.y1 {
+                    // A speck's pixels inside the kept box stay.
+                    let lo = keep_box.x0.clamp(x0, x0 + len);
+                    (lo, keep_box.x1.clamp(lo, x0 + len))
+                } else {
+                    (x0, x0)
+                };
+                let row = y * w;
+                for x in x0..x0 + len {
+                    if x >= lo && x < hi {
+                        stats.add(x, y, fg.points[row + x]);
+                    } else {
+                        fg.depth_m[row + x] = 0.0;
+                        self.last_dropped += 1;
+                    }
+                }
             }
         }
         stats.store(fg);
@@ -566,6 +659,60 @@ mod tests {
             let mut pairs: Vec<(u32, u32)> = map.into_iter().collect();
             pairs.sort_unstable();
             proptest::prop_assert!(pairs.windows(2).all(|p| p[0].1 < p[1].1));
+        }
+
+        /// Passes 2 and 3 run by run give what the scans of every pixel give: the
+        /// same depths kept and dropped, box, count, centroid, depth and height
+        /// ranges, bit for bit.
+        #[test]
+        fn runs_match_the_pixel_scans(
+            w in 8usize..60, h in 8usize..40, seed in proptest::prelude::any::<u64>(),
+            fill in 0.3f64..0.95, min_area in 0.0005f32..0.05,
+            tx in 0.0f32..60.0, ty in 0.0f32..40.0, targeted in proptest::prelude::any::<bool>(),
+        ) {
+            let mut s = seed | 1;
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let k = crate::camera::Intrinsics {
+                width: w as u32, height: h as u32, fx: 50.0, fy: 50.0,
+                cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0,
+            };
+            let proj = k.projection();
+            let mut fg = Foreground::new(w, h);
+            let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+            // Blobs of a few layers in depth: parts, specks and depth steps.
+            let layer = |x: usize, y: usize| ((x / 7) * 3 + (y / 5) * 5) % 4;
+            for y in 0..h {
+                for x in 0..w {
+                    if (rnd() % 1000) as f64 / 1000.0 < fill {
+                        let z = 1.0 + 0.5 * layer(x, y) as f32 + 0.001 * (rnd() % 50) as f32;
+                        fg.depth_m[y * w + x] = z;
+                        fg.points[y * w + x] = proj.camera_from_pixel(x as f32, y as f32, z);
+                        fg.count += 1;
+                        roi = roi.union(&Roi { x0: x, y0: y, x1: x + 1, y1: y + 1 });
+                    }
+                }
+            }
+            if fg.count == 0 {
+                return Ok(());
+            }
+            fg.roi = roi;
+            let config = PersonConfig { min_area_m2: min_area, ..PersonConfig::default() };
+            let target = targeted.then_some([tx, ty]);
+            let (mut a, mut b) = (fg.clone(), fg);
+            let mut fast = PersonSelect::new(w * h);
+            let mut plain = PersonSelect::new(w * h);
+            plain.plain = true;
+            fast.run(&config, &proj, target, &mut a);
+            plain.run(&config, &proj, target, &mut b);
+            proptest::prop_assert_eq!(fast.last_parts, plain.last_parts);
+            proptest::prop_assert_eq!(fast.last_dropped, plain.last_dropped);
+            let bits = |v: &[f32]| v.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(bits(&a.depth_m), bits(&b.depth_m));
+            proptest::prop_assert_eq!(a.roi, b.roi);
+            proptest::prop_assert_eq!(a.count, b.count);
+            proptest::prop_assert_eq!(bits(&a.centroid), bits(&b.centroid));
+            proptest::prop_assert_eq!(a.max_depth_m.to_bits(), b.max_depth_m.to_bits());
+            proptest::prop_assert_eq!(bits(&a.y_range_m), bits(&b.y_range_m));
         }
     }
 }

@@ -697,17 +697,21 @@ fn update_impl(
             }
         }
     }
-    let mut head = 0;
-    while head < lost {
-        let u = map.stack[head] as usize;
-        head += 1;
-        for (v, _) in graph.links(u) {
-            if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
-                map.mark[v] = stamp;
-                map.stack[lost] = v as u32;
-                lost += 1;
-            }
-        }
+    // The vectorised steps (`fast`) do what the plain ones do, in the same order;
+    // they keep the old order in place until the end, where one pass drops the
+    // pixels settled anew from it (the plain steps drop the lost ones first and
+    // those brought nearer after the settling), from the first that left it on.
+    #[cfg(target_arch = "x86_64")]
+    let fast = wide && std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let fast = false;
+    #[cfg(target_arch = "x86_64")]
+    if fast {
+        // SAFETY: the processor has AVX2 (checked just above).
+        lost = unsafe { lose_subtrees_avx2(graph, map, stamp, lost) };
+    }
+    if !fast {
+        lost = lose_subtrees(graph, map, stamp, lost);
     }
     if lost > 0 {
         for &v in &map.stack[..lost] {
@@ -715,26 +719,27 @@ fn update_impl(
         }
         // Each lost pixel from its neighbours that kept their distances (queued
         // below).
-        for n in 0..lost {
-            let v = map.stack[n] as usize;
-            for (u, w) in graph.links(v) {
-                let nd = map.dist[u] + w;
-                if map.mark[u] != stamp && nd < map.dist[v] {
-                    map.dist[v] = nd;
-                    map.parent[v] = u as u32;
+        #[cfg(target_arch = "x86_64")]
+        if fast {
+            // SAFETY: the processor has AVX2 (checked above).
+            unsafe { reseed_avx2(graph, map, stamp, lost) };
+        }
+        if !fast {
+            for n in 0..lost {
+                let v = map.stack[n] as usize;
+                reseed_one(graph, map, stamp, v);
+            }
+            // The order without them.
+            let mut kept = 0;
+            for i in 0..old {
+                let v = map.order[i];
+                if map.mark[v as usize] != stamp {
+                    map.order[kept] = v;
+                    kept += 1;
                 }
             }
+            map.settled = kept;
         }
-        // The order without them.
-        let mut kept = 0;
-        for i in 0..old {
-            let v = map.order[i];
-            if map.mark[v as usize] != stamp {
-                map.order[kept] = v;
-                kept += 1;
-            }
-        }
-        map.settled = kept;
     }
     let kept = map.settled;
     let new = &graph.bridges[first_bridge.min(graph.bridges.len())..];
@@ -772,6 +777,30 @@ fn update_impl(
         Some(q) => settle_update(graph, q, map, stamp, lost, new, wide),
         None => settle_update(graph, heap, map, stamp, lost, new, wide),
     };
+    if fast {
+        if lost > 0 || nearer {
+            // The lost pixels and the kept ones brought nearer leave their old
+            // places (those settled again are at the end): the order before the
+            // first of them and its summaries stay as they are.
+            let first = map.order[..old]
+                .iter()
+                .position(|&v| map.mark[v as usize] == stamp)
+                .unwrap_or(old);
+            let mut n = first;
+            for i in first..map.settled {
+                let v = map.order[i];
+                if i >= old || map.mark[v as usize] != stamp {
+                    map.order[n] = v;
+                    n += 1;
+                }
+            }
+            map.settled = n;
+            map.summarise_from(first);
+        } else {
+            map.summarise_from(old);
+        }
+        return true;
+    }
     if nearer {
         // Kept pixels brought nearer are in the order twice: drop the first.
         let mut n = 0;
@@ -787,6 +816,197 @@ fn update_impl(
     // A pixel settled anew can lower the summaries of the blocks it left.
     map.summarise_from(if lost > 0 || nearer { 0 } else { old });
     true
+}
+
+/// [`geodesic_update`]'s search of the subtrees below the pixels that hung on a
+/// removed edge, `map.stack[..lost]`: the neighbours, by edge or bridge, whose
+/// parent is a lost pixel are lost too (marked and stacked, breadth first). Returns
+/// the number of lost pixels.
+fn lose_subtrees(graph: &Graph, map: &mut GeodesicMap, stamp: u32, mut lost: usize) -> usize {
+    let mut head = 0;
+    while head < lost {
+        let u = map.stack[head] as usize;
+        head += 1;
+        lose_children(graph, map, stamp, &mut lost, u);
+    }
+    lost
+}
+
+/// The children of lost pixel `u` (edges in direction order, then bridges) stacked
+/// as lost, for [`lose_subtrees`].
+#[inline(always)]
+fn lose_children(graph: &Graph, map: &mut GeodesicMap, stamp: u32, lost: &mut usize, u: usize) {
+    for (v, _) in graph.links(u) {
+        if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
+            map.mark[v] = stamp;
+            map.stack[*lost] = v as u32;
+            *lost += 1;
+        }
+    }
+}
+
+/// Lost pixel `v`'s distance from its neighbours that kept theirs: the least
+/// `d(u) + w`, the first such neighbour (edges in direction order, then bridges)
+/// its parent.
+#[inline(always)]
+fn reseed_one(graph: &Graph, map: &mut GeodesicMap, stamp: u32, v: usize) {
+    for (u, w) in graph.links(v) {
+        let nd = map.dist[u] + w;
+        if map.mark[u] != stamp && nd < map.dist[v] {
+            map.dist[v] = nd;
+            map.parent[v] = u as u32;
+        }
+    }
+}
+
+/// [`lose_subtrees`] with each pixel's eight grid neighbours screened at once
+/// (AVX2): the edges present and the parents equal to the pixel in one comparison
+/// each, then only those neighbours looked at, in direction order, then the
+/// bridges; the same pixels stacked in the same order. Pixels in the image's first
+/// and last rows take the plain path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lose_subtrees_avx2(
+    graph: &Graph,
+    map: &mut GeodesicMap,
+    stamp: u32,
+    mut lost: usize,
+) -> usize {
+    use std::arch::x86_64::*;
+    let w = graph.width;
+    let n = graph.width * graph.height;
+    assert!(map.parent.len() >= n && map.dist.len() >= n && map.mark.len() >= n);
+    assert!(graph.weights.len() >= n && map.stack.len() >= n);
+    let mut head = 0;
+    while head < lost {
+        let u = map.stack[head] as usize;
+        head += 1;
+        if !(u > w && u + w + 1 < n) {
+            lose_children(graph, map, stamp, &mut lost, u);
+            continue;
+        }
+        // SAFETY: u is inside the image's inner rows (checked just above), so its
+        // eight neighbours u ± w ± 1 lie in 0..n, which `parent` holds (asserted).
+        let m = unsafe {
+            let has = _mm256_cmp_ps::<_CMP_NEQ_OQ>(
+                _mm256_loadu_ps(graph.weights[u].as_ptr()),
+                _mm256_set1_ps(NO_EDGE),
+            );
+            let p = map.parent.as_ptr().add(u);
+            let pv = _mm256_setr_epi32(
+                *p.sub(w + 1) as i32,
+                *p.sub(w) as i32,
+                *p.sub(w - 1) as i32,
+                *p.sub(1) as i32,
+                *p.add(1) as i32,
+                *p.add(w - 1) as i32,
+                *p.add(w) as i32,
+                *p.add(w + 1) as i32,
+            );
+            let eq = _mm256_cmpeq_epi32(pv, _mm256_set1_epi32(u as i32));
+            _mm256_movemask_ps(_mm256_and_ps(has, _mm256_castsi256_ps(eq))) as u32
+        };
+        let mut m = m;
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let v = (u as isize + graph.offsets[k]) as usize;
+            if map.dist[v].is_finite() && map.mark[v] != stamp {
+                map.mark[v] = stamp;
+                map.stack[lost] = v as u32;
+                lost += 1;
+            }
+        }
+        let mut b = graph.bridge_head[u];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            b = br.next;
+            let v = br.to as usize;
+            if map.parent[v] as usize == u && map.dist[v].is_finite() && map.mark[v] != stamp {
+                map.mark[v] = stamp;
+                map.stack[lost] = v as u32;
+                lost += 1;
+            }
+        }
+    }
+    lost
+}
+
+/// [`reseed_one`] for each of the `lost` pixels stacked, with the eight grid
+/// neighbours' sums `d(u) + w` taken at once (AVX2), those settled anew left out:
+/// their least, at the first neighbour holding it, as the plain loop's strict
+/// comparisons leave it; then the bridges in order. Pixels in the image's first
+/// and last rows take the plain path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn reseed_avx2(graph: &Graph, map: &mut GeodesicMap, stamp: u32, lost: usize) {
+    use std::arch::x86_64::*;
+    let w = graph.width;
+    let n = graph.width * graph.height;
+    assert!(map.parent.len() >= n && map.dist.len() >= n && map.mark.len() >= n);
+    assert!(graph.weights.len() >= n && lost <= map.stack.len());
+    for i in 0..lost {
+        let v = map.stack[i] as usize;
+        if !(v > w && v + w + 1 < n) {
+            reseed_one(graph, map, stamp, v);
+            continue;
+        }
+        // SAFETY: v is inside the image's inner rows (checked just above), so its
+        // eight neighbours lie in 0..n, which `dist` and `mark` hold (asserted).
+        let (best, m) = unsafe {
+            let d = map.dist.as_ptr().add(v);
+            let dv = _mm256_setr_ps(
+                *d.sub(w + 1),
+                *d.sub(w),
+                *d.sub(w - 1),
+                *d.sub(1),
+                *d.add(1),
+                *d.add(w - 1),
+                *d.add(w),
+                *d.add(w + 1),
+            );
+            let k = map.mark.as_ptr().add(v);
+            let kv = _mm256_setr_epi32(
+                *k.sub(w + 1) as i32,
+                *k.sub(w) as i32,
+                *k.sub(w - 1) as i32,
+                *k.sub(1) as i32,
+                *k.add(1) as i32,
+                *k.add(w - 1) as i32,
+                *k.add(w) as i32,
+                *k.add(w + 1) as i32,
+            );
+            let anew = _mm256_castsi256_ps(_mm256_cmpeq_epi32(kv, _mm256_set1_epi32(stamp as i32)));
+            let inf = _mm256_set1_ps(f32::INFINITY);
+            let nd = _mm256_add_ps(dv, _mm256_loadu_ps(graph.weights[v].as_ptr()));
+            // (A missing edge's weight and an unreached neighbour's distance are
+            // infinite: so is their sum.)
+            let nd = _mm256_blendv_ps(nd, inf, anew);
+            let lo = _mm256_min_ps(nd, _mm256_permute2f128_ps::<1>(nd, nd));
+            let lo = _mm256_min_ps(lo, _mm256_shuffle_ps::<0b01_00_11_10>(lo, lo));
+            let lo = _mm256_min_ps(lo, _mm256_shuffle_ps::<0b10_11_00_01>(lo, lo));
+            let best = _mm256_cvtss_f32(lo);
+            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(nd, lo)) as u32;
+            (best, m)
+        };
+        // (dist[v] is infinite: lost pixels start from nothing.)
+        if best < map.dist[v] {
+            let k = m.trailing_zeros() as usize;
+            map.dist[v] = best;
+            map.parent[v] = (v as isize + graph.offsets[k]) as u32;
+        }
+        let mut b = graph.bridge_head[v];
+        while b != NO_BRIDGE {
+            let br = graph.bridges[b as usize];
+            b = br.next;
+            let u = br.to as usize;
+            let nd = map.dist[u] + br.weight;
+            if map.mark[u] != stamp && nd < map.dist[v] {
+                map.dist[v] = nd;
+                map.parent[v] = u as u32;
+            }
+        }
+    }
 }
 
 /// The settling of [`geodesic_update`] on `queue`: the lost pixels with a
@@ -1243,6 +1463,7 @@ mod tests {
         h: usize,
         holes: u64,
         border: bool,
+        coarse: bool,
         rnd: &mut impl FnMut() -> u64,
     ) -> Graph {
         let mut g = Graph::new(w, h);
@@ -1273,7 +1494,12 @@ mod tests {
                     if holes > 0 && rnd() % (8 - holes) == 0 {
                         continue;
                     }
-                    let wt = 0.001 + (rnd() % 40_000) as f32 * 1e-6;
+                    // (Coarse weights: exact sums that tie often.)
+                    let wt = if coarse {
+                        0.25 * (1 + rnd() % 3) as f32
+                    } else {
+                        0.001 + (rnd() % 40_000) as f32 * 1e-6
+                    };
                     g.weights[i][k] = wt;
                     g.weights[j][7 - k] = wt;
                     lo = lo.min(wt);
@@ -1340,10 +1566,11 @@ mod tests {
         seed: u64,
         holes: u64,
         border: bool,
+        coarse: bool,
         bridges: usize,
     ) -> (Graph, usize, impl FnMut() -> u64, RadixHeap, GeodesicMap) {
         let mut rnd = xorshift(seed);
-        let mut g = random_grid(w, h, holes, border, &mut rnd);
+        let mut g = random_grid(w, h, holes, border, coarse, &mut rnd);
         for _ in 0..bridges {
             random_bridge(&mut g, w, h, &mut rnd);
         }
@@ -1378,7 +1605,7 @@ mod tests {
         fn buckets_match_radix_heap_on_grids(w in 3usize..40, h in 3usize..30, seed in any::<u64>(),
                                               holes in 0u64..4, bridges in 0usize..6,
                                               border in any::<bool>()) {
-            let (g, src, _, mut heap, want) = random_case(w, h, seed, holes, border, bridges);
+            let (g, src, _, mut heap, want) = random_case(w, h, seed, holes, border, false, bridges);
             let mut q = BucketQueue::new(w * h);
             let mut got = GeodesicMap::new(w * h);
             // The bucket queue's plain loop: the vectorised one matches it in
@@ -1427,16 +1654,17 @@ mod tests {
         /// tree whose settling order stays topological, and block summaries that
         /// still bound that order (on grids with holes, so that bridges join
         /// unreached parts and open shortcuts between reached ones, and cuts part
-        /// subtrees or leave pixels unreachable).
+        /// subtrees or leave pixels unreachable; with weights that tie often, too).
         #[test]
         fn updating_after_bridges_and_cuts_matches_a_fresh_run(w in 3usize..40, h in 3usize..30,
                                                                seed in any::<u64>(), holes in 0u64..4,
                                                                first in 0usize..3, more in 0usize..6,
                                                                cuts in 0usize..20,
                                                                border in any::<bool>(),
-                                                               buckets in any::<bool>()) {
+                                                               buckets in any::<bool>(),
+                                                               coarse in any::<bool>()) {
             let (mut g, src, mut rnd, mut heap, mut got) =
-                random_case(w, h, seed, holes, border, first);
+                random_case(w, h, seed, holes, border, coarse, first);
             // On the radix heap (`geodesic_update`) or the bucket queue where it
             // can (`geodesic_update_fast`).
             let (mut q, mut q2) = (BucketQueue::new(w * h), BucketQueue::new(w * h));

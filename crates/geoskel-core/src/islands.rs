@@ -146,9 +146,16 @@ impl Islands {
             while x < roi.x1 {
                 // Sixteen pixels at a time while none is unreached foreground.
                 let end = (x + 16).min(roi.x1);
-                let open = (row + x..row + end).fold(false, |o, s| {
-                    o | ((fg.depth_m[s] > 0.0) & !map.dist[s].is_finite())
-                });
+                let (z, d) = (
+                    &fg.depth_m[row + x..row + end],
+                    &map.dist[row + x..row + end],
+                );
+                let unreached = |o: bool, (&z, &d): (&f32, &f32)| o | ((z > 0.0) & !d.is_finite());
+                let open = match (<&[f32; 16]>::try_from(z), <&[f32; 16]>::try_from(d)) {
+                    // (Whole blocks of a known length: one vector loop.)
+                    (Ok(z), Ok(d)) => z.iter().zip(d).fold(false, unreached),
+                    _ => z.iter().zip(d).fold(false, unreached),
+                };
                 if !open {
                     x = end;
                     continue;

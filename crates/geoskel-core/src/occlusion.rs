@@ -201,11 +201,7 @@ fn gray_only(
         Some(Intensity::Rgb8(v)) => {
             for y in roi.y0..roi.y1 {
                 let (a, b) = (y * w + roi.x0, y * w + roi.x1);
-                let rgb = v[3 * a..3 * b].chunks_exact(3);
-                for (o, c) in out[a..b].iter_mut().zip(rgb) {
-                    let (r, g, b) = (c[0] as f32, c[1] as f32, c[2] as f32);
-                    *o = (0.299 * r + 0.587 * g + 0.114 * b) * (1.0 / 255.0);
-                }
+                gray_rgb_row(&v[3 * a..3 * b], &mut out[a..b]);
             }
             FlowSource::Rgb8
         }
@@ -237,6 +233,92 @@ fn gray_only(
             FlowSource::Depth
         }
     }
+}
+
+/// One row of RGB triples to gray (ITU-R 601 luma, 0..1): eight pixels at a time
+/// where the processor has AVX2, the same products and sums in the same order as
+/// [`gray_rgb_row_plain`], so bit for bit the same.
+fn gray_rgb_row(rgb: &[u8], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { gray_rgb_row_avx2(rgb, out) };
+        return;
+    }
+    gray_rgb_row_plain(rgb, out);
+}
+
+/// [`gray_rgb_row`] one pixel at a time: the reference.
+fn gray_rgb_row_plain(rgb: &[u8], out: &mut [f32]) {
+    for (o, c) in out.iter_mut().zip(rgb.chunks_exact(3)) {
+        let (r, g, b) = (c[0] as f32, c[1] as f32, c[2] as f32);
+        *o = (0.299 * r + 0.587 * g + 0.114 * b) * (1.0 / 255.0);
+    }
+}
+
+/// [`gray_rgb_row`] on AVX2: each eight pixels' 24 bytes read as two 16-byte
+/// halves (bytes 0..16 and 8..24), their channels picked out by byte shuffles.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gray_rgb_row_avx2(rgb: &[u8], out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = out.len().min(rgb.len() / 3);
+    let mut i = 0;
+    // SAFETY: each step reads bytes 3i..3i + 24 and writes out[i..i + 8], inside
+    // both slices while i + 8 <= n.
+    unsafe {
+        // Channel c of pixels 0..4 from the first half (bytes 3k + c), of pixels
+        // 4..8 from the second (bytes 3k + c − 8 for k = 4..8), each into the low
+        // byte of a 32-bit lane (the other bytes zeroed: -1 picks nothing).
+        let pick = |c: i8, from: i8| {
+            let b = |k: i8| 3 * k + c - from;
+            _mm_setr_epi8(
+                b(0 + from / 2),
+                -1,
+                -1,
+                -1,
+                b(1 + from / 2),
+                -1,
+                -1,
+                -1,
+                b(2 + from / 2),
+                -1,
+                -1,
+                -1,
+                b(3 + from / 2),
+                -1,
+                -1,
+                -1,
+            )
+        };
+        let (lr, lg, lb) = (pick(0, 0), pick(1, 0), pick(2, 0));
+        let (hr, hg, hb) = (pick(0, 8), pick(1, 8), pick(2, 8));
+        let (kr, kg, kb) = (
+            _mm256_set1_ps(0.299),
+            _mm256_set1_ps(0.587),
+            _mm256_set1_ps(0.114),
+        );
+        let inv = _mm256_set1_ps(1.0 / 255.0);
+        while i + 8 <= n {
+            let p = rgb.as_ptr().add(3 * i);
+            let lo = _mm_loadu_si128(p as *const __m128i);
+            let hi = _mm_loadu_si128(p.add(8) as *const __m128i);
+            let ch = |ml, mh| {
+                _mm256_cvtepi32_ps(_mm256_set_m128i(
+                    _mm_shuffle_epi8(hi, mh),
+                    _mm_shuffle_epi8(lo, ml),
+                ))
+            };
+            let (r, g, b) = (ch(lr, hr), ch(lg, hg), ch(lb, hb));
+            let y = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(kr, r), _mm256_mul_ps(kg, g)),
+                _mm256_mul_ps(kb, b),
+            );
+            _mm256_storeu_ps(out.as_mut_ptr().add(i), _mm256_mul_ps(y, inv));
+            i += 8;
+        }
+    }
+    gray_rgb_row_plain(&rgb[3 * i..], &mut out[i..]);
 }
 
 /// The body-segment map of one limb.
@@ -1063,6 +1145,20 @@ mod tests {
     fn pixel_of_reference(x: f32, n: usize) -> Option<usize> {
         let s = x.round();
         (s >= 0.0 && s < n as f32).then_some(s as usize)
+    }
+
+    proptest! {
+        /// The eight-pixel RGB-to-gray row gives the plain loop's values bit for
+        /// bit, at every length (the tail taken one pixel at a time).
+        #[test]
+        fn gray_rows_match_the_plain_loop(rgb in proptest::collection::vec(any::<u8>(), 0..300)) {
+            let n = rgb.len() / 3;
+            let (mut a, mut b) = (vec![0.0f32; n], vec![0.0f32; n]);
+            gray_rgb_row(&rgb, &mut a);
+            gray_rgb_row_plain(&rgb, &mut b);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&a), bits(&b));
+        }
     }
 
     proptest! {

@@ -138,6 +138,7 @@ impl Islands {
         }
         let stamp = self.stamp;
         self.inv_f = inv_f;
+        let cols = crate::pixel::Columns::new(w);
         let pixel_area = inv_f.0 * inv_f.1;
         let inv_pitch = inv_f.0.max(inv_f.1);
         for y in roi.y0..roi.y1 {
@@ -197,7 +198,7 @@ impl Islands {
                         }
                         area += z * z * pixel_area;
                         zmin = zmin.min(z);
-                        let (px, py) = (p % w, p / w);
+                        let (px, py) = cols.xy(p);
                         bbox.x0 = bbox.x0.min(px);
                         bbox.x1 = bbox.x1.max(px + 1);
                         bbox.y0 = bbox.y0.min(py);
@@ -351,6 +352,7 @@ impl Islands {
         let limit2 = max_gap_m * max_gap_m;
         let search = Search {
             fg,
+            cols: crate::pixel::Columns::new(fg.width),
             targets: &self.targets,
             row_start: &self.row_start,
             rows_held: &self.rows_held,
@@ -428,6 +430,8 @@ impl Islands {
 /// The nearest reached target of one island border pixel, for [`Islands::join`].
 struct Search<'a> {
     fg: &'a Foreground,
+    /// Columns and rows of the image's pixels.
+    cols: crate::pixel::Columns,
     /// Targets in row order; `row_start[y]..row_start[y + 1]` those of image row y.
     targets: &'a [u32],
     row_start: &'a [u32],
@@ -530,7 +534,7 @@ impl Search<'_> {
     fn nearest(&self, a: usize) -> Option<(u32, f32)> {
         let (w, window, reach) = (self.fg.width, self.window, self.reach);
         let pa = self.fg.points[a];
-        let (ax, ay) = (a % w, a / w);
+        let (ax, ay) = self.cols.xy(a);
         let (xlo, xhi) = (
             ax.saturating_sub(reach).max(window.x0),
             (ax + reach).min(window.x1 - 1),
@@ -569,9 +573,12 @@ impl Search<'_> {
             );
             let row = &self.targets
                 [self.row_start[r as usize] as usize..self.row_start[r as usize + 1] as usize];
-            let from = row.partition_point(|&b| (b as usize % w) < x0);
+            // (Row r's targets are the pixels r·w + x: columns compared as
+            // indices, without a division.)
+            let base = r as usize * w;
+            let from = row.partition_point(|&b| (b as usize) < base + x0);
             for &b in &row[from..] {
-                if b as usize % w > x1 {
+                if b as usize > base + x1 {
                     break;
                 }
                 if let Some(c) = self.cost2(pa, b) {

@@ -45,6 +45,7 @@ pub mod landmarks;
 pub mod moments;
 pub mod occlusion;
 pub mod person;
+pub mod pixel;
 pub mod pose;
 pub mod preprocess;
 pub mod skeleton;

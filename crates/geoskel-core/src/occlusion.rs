@@ -410,6 +410,9 @@ impl Bounds {
         self.2 = self.2.max(x + 1);
         self.3 = self.3.max(y + 1);
     }
+    fn add_xy(&mut self, (x, y): (usize, usize)) {
+        self.add(x, y);
+    }
     fn is_empty(&self) -> bool {
         self.0 == usize::MAX
     }
@@ -484,6 +487,7 @@ impl SegmentMaps {
         region: Option<&[u32]>,
     ) {
         let w = self.width;
+        let cols = crate::pixel::Columns::new(w);
         let m = &mut self.maps[limb];
         m.clear(w);
         m.missing_frames = 0;
@@ -495,7 +499,7 @@ impl SegmentMaps {
         if let Some(region) = region {
             for &p in region {
                 let p = p as usize;
-                bounds.add(p % w, p / w);
+                bounds.add_xy(cols.xy(p));
                 m.values[p] = value(geo.dist[p]);
             }
         } else {
@@ -504,7 +508,7 @@ impl SegmentMaps {
             m.values[tip as usize] = value(geo.dist[tip as usize]);
             while let Some(p) = self.stack.pop() {
                 let p = p as usize;
-                bounds.add(p % w, p / w);
+                bounds.add_xy(cols.xy(p));
                 let ws = &graph.weights[p];
                 for (k, &wt) in ws.iter().enumerate() {
                     if wt == NO_EDGE {
@@ -530,7 +534,7 @@ impl SegmentMaps {
             }
             if m.values[q] == 0 {
                 m.values[q] = value(geo.dist[q]);
-                bounds.add(q % w, q / w);
+                bounds.add_xy(cols.xy(q));
             }
             p = q;
         }
@@ -858,6 +862,7 @@ impl SegmentMaps {
         radius_m: f32,
     ) -> usize {
         let w = self.width;
+        let cols = crate::pixel::Columns::new(w);
         let vmax = self.max_value(limb);
         if vmax == 0 || vmax >= full_value {
             return 0;
@@ -960,7 +965,7 @@ impl SegmentMaps {
                 m.values[q] = v.max(1);
                 self.stack.push(q as u32);
                 added += 1;
-                bounds.add(q % w, q / w);
+                bounds.add_xy(cols.xy(q));
             }
         }
         m.bbox = bounds.roi();

@@ -10,7 +10,9 @@
 //! all frames' mean times; `... replay -- loop FILE [seconds]` then tracks the
 //! flow frames again and again, each from its state before it, for that many
 //! seconds (default 20: for `perf record -e cpu-clock`) and prints their mean
-//! stage times. Under callgrind:
+//! stage times; `... replay -- seq FILE [repeats]` tracks the whole sequence
+//! that many times (default 10) from the same start and prints the median time of
+//! its flow frames and of its other tracked frames. Under callgrind:
 //! `valgrind --tool=callgrind --toggle-collect='geoskel_core::tracker::Tracker::track' target/release/examples/replay track FILE`.
 
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
@@ -20,7 +22,7 @@ use std::io::{Read, Write};
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let usage =
-        "usage: replay write FILE [distance_m] [flow_frames] | replay track FILE | replay loop FILE [seconds]";
+        "usage: replay write FILE [distance_m] [flow_frames] | replay track FILE | replay loop FILE [seconds] | replay seq FILE [repeats]";
     let (Some(mode), Some(file)) = (a.first(), a.get(1)) else {
         eprintln!("{usage}");
         std::process::exit(2);
@@ -62,7 +64,7 @@ fn main() {
             }
             eprintln!("{} frames with the flow written", flows);
         }
-        "track" | "loop" => {
+        "track" | "loop" | "seq" => {
             let mut bytes = Vec::new();
             std::fs::File::open(file)
                 .unwrap()
@@ -91,10 +93,16 @@ fn main() {
             let mut with_flow = Vec::new();
             // `loop`: each flow frame's tracker state before it, with its input.
             let mut kept = Vec::new();
+            // `seq`: the tracker before the first frame and every frame's input.
+            let start = tracker.clone();
+            let mut inputs = Vec::new();
             for (i, f) in bytes[4 + 2 * n..].chunks_exact(frame_len).enumerate() {
                 let stamp = i64::from_le_bytes(f[..8].try_into().unwrap());
                 let depth = u16s(&f[8..8 + 2 * n]);
                 let rgb = &f[8 + 2 * n..];
+                if mode == "seq" {
+                    inputs.push((depth.clone(), rgb, stamp));
+                }
                 let before = (mode == "loop").then(|| tracker.clone());
                 if listed.contains(&i) {
                     collected(&mut tracker, &depth, rgb, stamp, &mut pose);
@@ -114,6 +122,37 @@ fn main() {
                         kept.push((b, depth, rgb, stamp));
                     }
                 }
+            }
+            if mode == "seq" {
+                // The whole sequence again and again from the same start: each
+                // frame's time, the flow frames' and the others' medians.
+                let repeats: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10);
+                let (mut tf, mut to) = (Vec::new(), Vec::new());
+                for _ in 0..repeats {
+                    let mut t = start.clone();
+                    for (depth, rgb, stamp) in &inputs {
+                        let t0 = std::time::Instant::now();
+                        t.track(depth, Some(Intensity::Rgb8(rgb)), *stamp, &mut pose)
+                            .unwrap();
+                        let dt = t0.elapsed().as_secs_f64() * 1e3;
+                        if pose.timings.flow_us > 0 {
+                            tf.push(dt);
+                        } else if pose.state == geoskel_core::TrackState::Tracking {
+                            to.push(dt);
+                        }
+                    }
+                }
+                let med = |v: &mut Vec<f64>| {
+                    v.sort_by(|a, b| a.total_cmp(b));
+                    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+                };
+                println!(
+                    "median ms: flow frames {:.3} ({}), other tracked frames {:.3} ({})",
+                    med(&mut tf),
+                    tf.len(),
+                    med(&mut to),
+                    to.len()
+                );
             }
             if mode == "loop" && !kept.is_empty() {
                 // The flow frames again and again from their states, for a

@@ -769,6 +769,11 @@ impl SegmentMaps {
                 let steps = (max_len_m / (zp * inv_f).max(1e-4)).min(200.0) as isize;
                 for (dx, dy) in DIRS {
                     let (mut cx, mut cy) = (x as isize + dx, y as isize + dy);
+                    // (Most pixels have no carried map next to them: no walk.)
+                    let inside = cx >= 0 && cy >= 0 && cx < w && cy < h;
+                    if !(inside && self.covers(limbs, (cy * w + cx) as usize)) {
+                        continue;
+                    }
                     let mut zmin = f32::INFINITY;
                     let mut crossed = 0;
                     while crossed <= steps && cx >= 0 && cy >= 0 && cx < w && cy < h {

@@ -1123,16 +1123,16 @@ impl Preprocess {
         b == 0.0 || b - z > c.background_tol_m + c.background_tol_per_m2 * z * z
     }
 
-    /// True when filtered pixel `i` (raw value `d`) sits on a ramp between two
-    /// opposite neighbours, far from both: a flying pixel. Needs `i` off the border.
+    /// True when filtered pixel `(x, y)` (raw value `d`) sits on a ramp between two
+    /// opposite neighbours, far from both: a flying pixel. Needs it off the border.
     #[inline]
-    fn is_flying(&self, f: &[u16], i: usize, d: u16) -> bool {
+    fn is_flying(&self, f: &[u16], (x, y): (usize, usize), d: u16) -> bool {
         let jump = self.config.flying_pixel_jump_m;
         if jump <= 0.0 {
             return false;
         }
         let w = self.width;
-        let (x, y) = (i % w, i / w);
+        let i = y * w + x;
         if x < 2 || y < 2 || x + 2 >= w || y + 2 >= self.height {
             return false;
         }
@@ -1257,7 +1257,7 @@ impl Preprocess {
                     m &= m - 1;
                     let i = y * w + x;
                     let d = out.filtered[i];
-                    if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, i, d) {
+                    if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, (x, y), d) {
                         continue;
                     }
                     let z = d as f32 * self.unit_m;

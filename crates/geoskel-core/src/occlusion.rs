@@ -1060,27 +1060,53 @@ struct Spans<'a> {
 }
 
 /// 3×3 dilation over `over`: nonzero pixels keep their value, zero ones take their
-/// smallest nonzero neighbour's.
+/// smallest nonzero neighbour's. Pixels off the image's border read their nine
+/// values directly ([`dilate_at`] elsewhere: the same value).
 fn dilate(src: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
     for y in over.rows.0..over.rows.1 {
         for x in over.cols[y].0..over.cols[y].1 {
-            let own = src[y * w + x];
-            if own != 0 {
-                dst[y * w + x] = own;
-                continue;
-            }
-            let mut best = 0u16;
-            for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    let v = src[yy * w + xx];
-                    if v != 0 && (best == 0 || v < best) {
-                        best = v;
-                    }
-                }
-            }
-            dst[y * w + x] = best;
+            let i = y * w + x;
+            let own = src[i];
+            dst[i] = if own != 0 {
+                own
+            } else if x >= 1 && y >= 1 && x + 1 < w && y + 1 < h {
+                // The smallest nonzero value as the smallest of v − 1 (0 wraps to
+                // the largest), plus one back (nothing nonzero: 0).
+                let m = nine(src, i, w)
+                    .iter()
+                    .fold(u32::MAX, |m, &v| m.min((v as u32).wrapping_sub(1)));
+                m.wrapping_add(1) as u16
+            } else {
+                dilate_at(src, w, h, x, y)
+            };
         }
     }
+}
+
+/// The 3×3 neighbourhood of pixel `i` (off the image's border), row by row.
+#[inline(always)]
+fn nine(src: &[u16], i: usize, w: usize) -> [u16; 9] {
+    let r = |j: usize| -> [u16; 3] { src[j - 1..j + 2].try_into().expect("three pixels") };
+    let (a, b, c) = (r(i - w), r(i), r(i + w));
+    [a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]]
+}
+
+/// [`dilate`]'s value at `(x, y)`, the neighbourhood clipped to the image.
+fn dilate_at(src: &[u16], w: usize, h: usize, x: usize, y: usize) -> u16 {
+    let own = src[y * w + x];
+    if own != 0 {
+        return own;
+    }
+    let mut best = 0u16;
+    for yy in y.saturating_sub(1)..(y + 2).min(h) {
+        for xx in x.saturating_sub(1)..(x + 2).min(w) {
+            let v = src[yy * w + xx];
+            if v != 0 && (best == 0 || v < best) {
+                best = v;
+            }
+        }
+    }
+    best
 }
 
 /// The pixel index (of `n`) that `x` rounds to (half away from zero, as
@@ -1102,24 +1128,47 @@ pub(crate) fn pixel_of(x: f32, n: usize) -> Option<usize> {
 }
 
 /// 3×3 erosion over `over`: a pixel stays (with its own value) when its whole 3×3
-/// neighbourhood inside the image is nonzero.
+/// neighbourhood inside the image is nonzero. Pixels off the image's border read
+/// their nine values directly ([`erode_at`] elsewhere: the same value).
 fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
     for y in over.rows.0..over.rows.1 {
         for x in over.cols[y].0..over.cols[y].1 {
-            let v = src[y * w + x];
-            let mut keep = v != 0;
-            if keep {
-                'n: for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                        if src[yy * w + xx] == 0 {
-                            keep = false;
-                            break 'n;
-                        }
-                    }
+            let i = y * w + x;
+            let v = src[i];
+            dst[i] = if v == 0 {
+                0
+            } else if x >= 1 && y >= 1 && x + 1 < w && y + 1 < h {
+                let all = nine(src, i, w).iter().fold(true, |a, &u| a & (u != 0));
+                if all {
+                    v
+                } else {
+                    0
+                }
+            } else {
+                erode_at(src, w, h, x, y)
+            };
+        }
+    }
+}
+
+/// [`erode`]'s value at `(x, y)`, the neighbourhood clipped to the image.
+fn erode_at(src: &[u16], w: usize, h: usize, x: usize, y: usize) -> u16 {
+    let v = src[y * w + x];
+    let mut keep = v != 0;
+    if keep {
+        'n: for yy in y.saturating_sub(1)..(y + 2).min(h) {
+            for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                if src[yy * w + xx] == 0 {
+                    keep = false;
+                    break 'n;
                 }
             }
-            dst[y * w + x] = if keep { v } else { 0 };
         }
+    }
+    if keep {
+        v
+    } else {
+        0
     }
 }
 
@@ -1155,6 +1204,45 @@ mod tests {
     fn pixel_of_reference(x: f32, n: usize) -> Option<usize> {
         let s = x.round();
         (s >= 0.0 && s < n as f32).then_some(s as usize)
+    }
+
+    proptest! {
+        /// The 3×3 dilation and erosion reading nine values directly off the border give
+        /// the clipped neighbourhood's values at every pixel of random maps (sparse
+        /// to dense, values up to 65535, random spans touching the image's edges).
+        #[test]
+        fn morphology_matches_the_clipped_neighbourhoods(
+            w in 1usize..24, h in 1usize..20, seed in any::<u64>(), fill in 0u64..10,
+        ) {
+            let mut s = seed | 1;
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let n = w * h;
+            let map = |rnd: &mut dyn FnMut() -> u64| -> Vec<u16> {
+                (0..n).map(|_| if rnd() % 10 < fill {
+                    match rnd() % 4 { 0 => u16::MAX, 1 => 1, _ => (rnd() % 65535) as u16 + 1 }
+                } else { 0 }).collect()
+            };
+            let a = map(&mut rnd);
+            let (r0, r1) = ((rnd() % h as u64) as usize, h - (rnd() % h as u64) as usize);
+            let cols: Vec<(usize, usize)> = (0..h).map(|_| {
+                let x0 = (rnd() % w as u64) as usize;
+                (x0, x0 + (rnd() % (w - x0) as u64 + 1) as usize)
+            }).collect();
+            let over = Spans { rows: (r0.min(r1), r1.max(r0)), cols: &cols };
+            let mut out = vec![7u16; n];
+            dilate(&a, &mut out, w, h, over);
+            for y in over.rows.0..over.rows.1 {
+                for x in cols[y].0..cols[y].1 {
+                    prop_assert_eq!(out[y * w + x], dilate_at(&a, w, h, x, y));
+                }
+            }
+            erode(&a, &mut out, w, h, over);
+            for y in over.rows.0..over.rows.1 {
+                for x in cols[y].0..cols[y].1 {
+                    prop_assert_eq!(out[y * w + x], erode_at(&a, w, h, x, y));
+                }
+            }
+        }
     }
 
     proptest! {

@@ -271,21 +271,23 @@ unsafe fn gray_rgb_row_avx2(rgb: &[u8], out: &mut [f32]) {
         // 4..8 from the second (bytes 3k + c − 8 for k = 4..8), each into the low
         // byte of a 32-bit lane (the other bytes zeroed: -1 picks nothing).
         let pick = |c: i8, from: i8| {
-            let b = |k: i8| 3 * k + c - from;
+            // Pixel k of the four this half holds: 3·(first + k) + c − from.
+            let first = from / 2;
+            let b = |k: i8| 3 * (first + k) + c - from;
             _mm_setr_epi8(
-                b(0 + from / 2),
+                b(0),
                 -1,
                 -1,
                 -1,
-                b(1 + from / 2),
+                b(1),
                 -1,
                 -1,
                 -1,
-                b(2 + from / 2),
+                b(2),
                 -1,
                 -1,
                 -1,
-                b(3 + from / 2),
+                b(3),
                 -1,
                 -1,
                 -1,

@@ -1,6 +1,8 @@
 //! Per-stage medians of `Tracker::track` over a tracked synthetic sequence (the
 //! pose's own timings), for profiling: `cargo run --release -p geoskel-benches
-//! --example stages [kinect|tof] [frames] [passes] [distance_m]`.
+//! --example stages [kinect|tof] [frames] [passes] [distance_m]`. Under callgrind,
+//! `--toggle-collect='stages::steady'` counts the timed frames only, not the
+//! warm-up and calibration before them.
 
 use geoskel_benches::prepare_scene;
 use geoskel_core::synth::{BodyShape, CameraProfile, Motion, Scene};
@@ -25,7 +27,7 @@ fn main() {
     for _ in 0..passes {
         for f in &p.frames {
             stamp += 33_333_333;
-            p.tracker.track(f, None, stamp, &mut pose).unwrap();
+            steady(&mut p.tracker, f, stamp, &mut pose);
             t.push(pose.timings.stages().map(|(_, us)| us));
         }
     }
@@ -44,4 +46,10 @@ fn main() {
             v[v.len() / 2] as f64 / 1000.0
         );
     }
+}
+
+/// One timed frame, out of line, for callgrind's `--toggle-collect`.
+#[inline(never)]
+fn steady(tracker: &mut geoskel_core::Tracker, depth: &[u16], stamp: i64, pose: &mut Pose) {
+    tracker.track(depth, None, stamp, pose).unwrap();
 }

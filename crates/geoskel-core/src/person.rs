@@ -78,6 +78,13 @@ pub struct PersonSelect {
     /// Passes 2 and 3 over every pixel of the region instead of run by run; for
     /// tests (the reference the runs are held to).
     pub(crate) plain: bool,
+    /// Per row of the region, for the labelling run by run (AVX2): bit masks over
+    /// the row's columns (foreground; joined to the left, to the upper left, above,
+    /// to the upper right), `words` 64-bit words each.
+    masks: Vec<u64>,
+    /// Each row's runs as (first column, end column, label) relative to the
+    /// region, this row's and the row above's.
+    row_runs: [Vec<(u32, u32, u32)>; 2],
     parts: [Part; MAX_PARTS],
     /// Parts found in the last frame (before selection).
     pub last_parts: usize,
@@ -108,6 +115,55 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
     }
 }
 
+/// The first set bit at or after `from` (`None` when there is none).
+#[inline]
+fn next_one(m: &[u64], from: usize) -> Option<usize> {
+    let mut k = from / 64;
+    let mut v = *m.get(k)? & (u64::MAX << (from % 64));
+    loop {
+        if v != 0 {
+            return Some(k * 64 + v.trailing_zeros() as usize);
+        }
+        k += 1;
+        v = *m.get(k)?;
+    }
+}
+
+/// The first clear bit at or after `from` (`64 × m.len()` when there is none).
+#[inline]
+fn next_zero(m: &[u64], from: usize) -> usize {
+    let mut k = from / 64;
+    let Some(&first) = m.get(k) else {
+        return 64 * m.len();
+    };
+    let mut v = !first & (u64::MAX << (from % 64));
+    loop {
+        if v != 0 {
+            return k * 64 + v.trailing_zeros() as usize;
+        }
+        k += 1;
+        match m.get(k) {
+            Some(&x) => v = !x,
+            None => return 64 * m.len(),
+        }
+    }
+}
+
+/// Whether any bit of `lo..hi` is set.
+#[inline]
+fn any(m: &[u64], lo: usize, hi: usize) -> bool {
+    if lo >= hi {
+        return false;
+    }
+    let (wa, wb) = (lo / 64, (hi - 1) / 64);
+    let ma = u64::MAX << (lo % 64);
+    let mb = u64::MAX >> (63 - (hi - 1) % 64);
+    if wa == wb {
+        return m[wa] & ma & mb != 0;
+    }
+    m[wa] & ma != 0 || m[wb] & mb != 0 || m[wa + 1..wb].iter().any(|&v| v != 0)
+}
+
 impl PersonSelect {
     /// For pixel `i` after labelling: `None` when it is not foreground, else its
     /// part's index (`None` inside for a speck).
@@ -120,8 +176,9 @@ impl PersonSelect {
         Some((s != NO_PART).then_some(s))
     }
 
-    /// Buffers for `n` pixels.
-    pub fn new(n: usize) -> Self {
+    /// Buffers for frames of `width` × `height` pixels.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
         PersonSelect {
             label: vec![0; n],
             parent: vec![0; n + 1],
@@ -129,37 +186,21 @@ impl PersonSelect {
             slot: vec![NO_PART; n + 1],
             runs: vec![(0, 0); n + 1],
             plain: false,
+            masks: vec![0; 5 * (width.div_ceil(64) + 1)],
+            row_runs: [vec![(0, 0, 0); width + 1], vec![(0, 0, 0); width + 1]],
             parts: [Part::default(); MAX_PARTS],
             last_parts: 0,
             last_dropped: 0,
         }
     }
 
-    /// Keeps the person in `fg` (see [`PersonConfig`]), near `target` (pixels)
-    /// where given, and recomputes its box, count and centroid.
-    pub fn run(
-        &mut self,
-        config: &PersonConfig,
-        proj: &Projection,
-        target: Option<[f32; 2]>,
-        fg: &mut Foreground,
-    ) {
-        self.last_parts = 0;
-        self.last_dropped = 0;
-        if !config.enabled || fg.count == 0 {
-            return;
-        }
+    /// Pass 1 pixel by pixel: provisional labels (one per run of pixels joined to
+    /// their left neighbours, in raster order) in `label`, `parent` (joined where
+    /// 8-neighbours are near in depth), each label's first pixel in `runs` and its
+    /// run's length in `size`. Returns the number of labels.
+    fn label_pixels(&mut self, fg: &Foreground, join: f32) -> u32 {
         let w = fg.width;
         let roi = fg.roi;
-        let join = config.join_m;
-        // Pass 1: provisional labels, joined where 8-neighbours are near in depth.
-        // A label per run of pixels joined to their left neighbours (no union-find
-        // for those); each pixel's three neighbours above are joined to the run,
-        // the run's last joined label above skipped without a search (a run above
-        // holds one label). A set's root is its smallest label, that of its first
-        // run in raster order (the order of the parts below).
-        // (Labels are read only where the depth says foreground: the rest of the
-        // region is never written.)
         let mut labels = 0u32;
         {
             let (label, parent, size) = (&mut self.label, &mut self.parent, &mut self.size);
@@ -246,6 +287,194 @@ impl PersonSelect {
                 size[run as usize] += run_len;
             }
         }
+        labels
+    }
+
+    /// [`PersonSelect::label_pixels`] run by run: per row, the masks of pixels
+    /// joined to their neighbours (eight at a time), then each run of the row
+    /// joined to the runs above that touch it where any of its pixels is joined to
+    /// one of theirs. The same labels, runs, sizes and sets (each set's root its
+    /// smallest label, whatever order the joins come in); `label` is not written.
+    ///
+    /// # Safety
+    /// The processor has AVX2, and the region lies inside the image's one-pixel
+    /// border (`1 <= x0`, `1 <= y0`, `x1 < width`, `y1 < height`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn label_runs_avx2(&mut self, fg: &Foreground, join: f32) -> u32 {
+        use std::arch::x86_64::*;
+        let w = fg.width;
+        let roi = fg.roi;
+        let depth = &fg.depth_m[..];
+        let span = roi.x1 - roi.x0;
+        let words = span.div_ceil(64);
+        // Eight columns at a time from x0: columns x0 − 1 ..= x0 + 8·⌈span/8⌉ of
+        // the row and the row above are read, inside the image (the region lies
+        // inside its border, and the last block ends at most 7 columns past x1,
+        // before the next row's end).
+        assert!(roi.x0 >= 1 && roi.y0 >= 1 && roi.x1 < w && roi.y1 < fg.height);
+        assert!(depth.len() >= w * fg.height && self.masks.len() >= 5 * (words + 1));
+        // (A row holds at most one run per column: depth steps part neighbours.)
+        assert!(self.row_runs.iter().all(|r| r.len() >= span));
+        assert!(self.parent.len() > w * fg.height && self.runs.len() > w * fg.height);
+        let (fm, rest) = self.masks.split_at_mut(words + 1);
+        let (lm, rest) = rest.split_at_mut(words + 1);
+        let (m0, rest) = rest.split_at_mut(words + 1);
+        let (m1, m2) = rest.split_at_mut(words + 1);
+        let [prev, cur] = &mut self.row_runs;
+        let (parent, size, runs) = (&mut self.parent, &mut self.size, &mut self.runs);
+        let mut prev_len = 0usize;
+        let mut labels = 0u32;
+        let zero = _mm256_setzero_ps();
+        let vjoin = _mm256_set1_ps(join);
+        let abs = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
+        // The bits of columns ≥ span cleared.
+        let tail = if span % 64 == 0 {
+            u64::MAX
+        } else {
+            (1u64 << (span % 64)) - 1
+        };
+        for y in roi.y0..roi.y1 {
+            let row = y * w + roi.x0;
+            let up = y > roi.y0;
+            for k in 0..words {
+                let (mut f, mut l, mut a0, mut a1, mut a2) = (0u64, 0u64, 0u64, 0u64, 0u64);
+                for b in 0..8 {
+                    let j = k * 64 + b * 8;
+                    if j >= span {
+                        break;
+                    }
+                    // SAFETY: row + j − w − 1 ..= row + j + 8 lie in the image
+                    // (asserted above).
+                    unsafe {
+                        let p = depth.as_ptr().add(row + j);
+                        let z = _mm256_loadu_ps(p);
+                        let fz = _mm256_cmp_ps::<_CMP_GT_OQ>(z, zero);
+                        // Foreground and near in depth to `q` (itself foreground).
+                        let joined = |q: __m256| {
+                            let d = _mm256_and_ps(_mm256_sub_ps(q, z), abs);
+                            _mm256_and_ps(
+                                _mm256_and_ps(fz, _mm256_cmp_ps::<_CMP_GT_OQ>(q, zero)),
+                                _mm256_cmp_ps::<_CMP_LT_OQ>(d, vjoin),
+                            )
+                        };
+                        let bits = |m: __m256| (_mm256_movemask_ps(m) as u32 as u64) << (b * 8);
+                        let fb = bits(fz);
+                        if fb == 0 {
+                            // No foreground here (most of the box): nothing joins.
+                            continue;
+                        }
+                        f |= fb;
+                        l |= bits(joined(_mm256_loadu_ps(p.sub(1))));
+                        if up {
+                            let pa = p.sub(w);
+                            a0 |= bits(joined(_mm256_loadu_ps(pa.sub(1))));
+                            a1 |= bits(joined(_mm256_loadu_ps(pa)));
+                            a2 |= bits(joined(_mm256_loadu_ps(pa.add(1))));
+                        }
+                    }
+                }
+                let t = if k + 1 == words { tail } else { u64::MAX };
+                fm[k] = f & t;
+                lm[k] = l & t;
+                m0[k] = a0 & t;
+                m1[k] = a1 & t;
+                m2[k] = a2 & t;
+            }
+            // The region's first column joins nothing to its left; its last
+            // nothing to its upper right (pixel by pixel, the upper neighbours
+            // outside the region's columns are those above instead).
+            lm[0] &= !1;
+            m0[0] &= !1;
+            m2[(span - 1) / 64] &= !(1u64 << ((span - 1) % 64));
+            let mut cur_len = 0usize;
+            let mut p = 0usize;
+            let mut x = 0usize;
+            while let Some(a) = next_one(&fm[..words], x) {
+                // The run: from a while pixels join their left neighbours.
+                let b = next_zero(&lm[..words], a + 1).min(span);
+                labels += 1;
+                let lab = labels;
+                parent[lab as usize] = lab;
+                runs[lab as usize].0 = (row + a) as u32;
+                size[lab as usize] = (b - a) as u32;
+                if up {
+                    // Runs above ending left of a − 1 touch neither this run nor
+                    // the ones after it.
+                    while p < prev_len && (prev[p].1 as usize) < a {
+                        p += 1;
+                    }
+                    let mut q = p;
+                    while q < prev_len && prev[q].0 as usize <= b {
+                        let (c, d, lq) = prev[q];
+                        let (c, d) = (c as usize, d as usize);
+                        if any(m1, a.max(c), b.min(d))
+                            || any(m0, a.max(c + 1), b.min(d + 1))
+                            || any(m2, a.max(c.saturating_sub(1)), b.min(d.saturating_sub(1)))
+                        {
+                            union(parent, lab, lq);
+                        }
+                        q += 1;
+                    }
+                }
+                cur[cur_len] = (a as u32, b as u32, lab);
+                cur_len += 1;
+                x = b;
+            }
+            std::mem::swap(prev, cur);
+            prev_len = cur_len;
+        }
+        labels
+    }
+
+    /// Keeps the person in `fg` (see [`PersonConfig`]), near `target` (pixels)
+    /// where given, and recomputes its box, count and centroid.
+    pub fn run(
+        &mut self,
+        config: &PersonConfig,
+        proj: &Projection,
+        target: Option<[f32; 2]>,
+        fg: &mut Foreground,
+    ) {
+        self.last_parts = 0;
+        self.last_dropped = 0;
+        if !config.enabled || fg.count == 0 {
+            return;
+        }
+        let w = fg.width;
+        let roi = fg.roi;
+        let join = config.join_m;
+        // Pass 1: provisional labels, joined where 8-neighbours are near in depth.
+        // A label per run of pixels joined to their left neighbours (no union-find
+        // for those); each pixel's three neighbours above are joined to the run,
+        // the run's last joined label above skipped without a search (a run above
+        // holds one label). A set's root is its smallest label, that of its first
+        // run in raster order (the order of the parts below).
+        // (Labels are read only where the depth says foreground: the rest of the
+        // region is never written.)
+        // The region inside the image's one-pixel border (as the preprocessing
+        // leaves it) is labelled run by run on AVX2; else pixel by pixel.
+        #[cfg(target_arch = "x86_64")]
+        let fast = !self.plain
+            && roi.x0 >= 1
+            && roi.y0 >= 1
+            && roi.x1 < w
+            && roi.y1 < fg.height
+            && std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let fast = false;
+        let labels = if fast {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the processor has AVX2 and the region lies inside the
+            // image's border (checked just above).
+            unsafe {
+                self.label_runs_avx2(fg, join)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            unreachable!()
+        } else {
+            self.label_pixels(fg, join)
+        };
         // Flatten (a root is the smallest label of its set, so in label order every
         // parent is final before its children) and gather sizes at the roots.
         let mut n_parts = 0usize;
@@ -519,7 +748,7 @@ mod tests {
     fn keeps_the_central_person_and_what_lies_on_it() {
         let (mut fg, proj) = frame();
         let before = fg.count;
-        let mut sel = PersonSelect::new(fg.width * fg.height);
+        let mut sel = PersonSelect::new(fg.width, fg.height);
         let config = PersonConfig {
             min_area_m2: 0.1,
             ..PersonConfig::default()
@@ -630,7 +859,10 @@ mod tests {
             };
             let join = 0.15;
             let reference = reference_parts(&fg, join);
-            let mut sel = PersonSelect::new(w * h);
+            let mut sel = PersonSelect::new(w, h);
+            // (Pixel by pixel: the labelling run by run writes no labels; it is
+            // held to this one below.)
+            sel.plain = true;
             let config = PersonConfig { join_m: join, ..PersonConfig::default() };
             sel.run(&config, &k.projection(), None, &mut fg.clone());
             // Same partition: labels map one to one, and in the same order of
@@ -661,14 +893,71 @@ mod tests {
             proptest::prop_assert!(pairs.windows(2).all(|p| p[0].1 < p[1].1));
         }
 
+        /// The labelling run by run (AVX2) gives the labels pixel by pixel give:
+        /// as many, the same runs and sizes, the same sets with the same roots, on
+        /// regions inside the image's border (rows of one to several mask words,
+        /// depth layers that join and part, the odd NaN).
+        #[test]
+        fn run_labels_match_the_pixel_labels(
+            w in 3usize..200, h in 3usize..30, seed in proptest::prelude::any::<u64>(),
+            fill in 0.1f64..0.98, join in 0.05f32..0.5,
+        ) {
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                return Ok(());
+            }
+            let mut s = seed | 1;
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut fg = Foreground::new(w, h);
+            let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+            // Layers in patches, or (`fill` over 0.9) from pixel to pixel: a run
+            // per pixel.
+            let fine = fill > 0.9;
+            let layer = |x: usize, y: usize| {
+                if fine { (x + y) % 2 } else { ((x / 5) * 3 + (y / 4) * 5) % 3 }
+            };
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    if (rnd() % 1000) as f64 / 1000.0 < fill {
+                        let z = if rnd() % 500 == 0 {
+                            f32::NAN
+                        } else {
+                            1.0 + 0.2 * layer(x, y) as f32 + 0.01 * (rnd() % 8) as f32
+                        };
+                        fg.depth_m[y * w + x] = z;
+                        fg.count += 1;
+                        roi = roi.union(&Roi { x0: x, y0: y, x1: x + 1, y1: y + 1 });
+                    }
+                }
+            }
+            if roi.x0 == usize::MAX {
+                return Ok(());
+            }
+            // Some regions narrower than the foreground's box is: both ends' masks.
+            fg.roi = roi;
+            let (mut a, mut b) = (PersonSelect::new(w, h), PersonSelect::new(w, h));
+            let na = a.label_pixels(&fg, join);
+            // SAFETY: AVX2 (checked above); the region lies inside the border.
+            let nb = unsafe { b.label_runs_avx2(&fg, join) };
+            proptest::prop_assert_eq!(na, nb);
+            for l in 1..=na {
+                let l = l as usize;
+                proptest::prop_assert_eq!(a.runs[l].0, b.runs[l].0);
+                proptest::prop_assert_eq!(a.size[l], b.size[l]);
+                let (ra, rb) = (find(&mut a.parent, l as u32), find(&mut b.parent, l as u32));
+                proptest::prop_assert_eq!(ra, rb, "label {}", l);
+            }
+        }
+
         /// Passes 2 and 3 run by run give what the scans of every pixel give: the
         /// same depths kept and dropped, box, count, centroid, depth and height
-        /// ranges, bit for bit.
+        /// ranges, bit for bit (with the labelling run by run where the
+        /// foreground leaves the image's border free).
         #[test]
         fn runs_match_the_pixel_scans(
             w in 8usize..60, h in 8usize..40, seed in proptest::prelude::any::<u64>(),
             fill in 0.3f64..0.95, min_area in 0.0005f32..0.05,
             tx in 0.0f32..60.0, ty in 0.0f32..40.0, targeted in proptest::prelude::any::<bool>(),
+            border in proptest::prelude::any::<bool>(),
         ) {
             let mut s = seed | 1;
             let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
@@ -681,8 +970,9 @@ mod tests {
             let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
             // Blobs of a few layers in depth: parts, specks and depth steps.
             let layer = |x: usize, y: usize| ((x / 7) * 3 + (y / 5) * 5) % 4;
-            for y in 0..h {
-                for x in 0..w {
+            let m = usize::from(border);
+            for y in m..h - m {
+                for x in m..w - m {
                     if (rnd() % 1000) as f64 / 1000.0 < fill {
                         let z = 1.0 + 0.5 * layer(x, y) as f32 + 0.001 * (rnd() % 50) as f32;
                         fg.depth_m[y * w + x] = z;
@@ -699,8 +989,8 @@ mod tests {
             let config = PersonConfig { min_area_m2: min_area, ..PersonConfig::default() };
             let target = targeted.then_some([tx, ty]);
             let (mut a, mut b) = (fg.clone(), fg);
-            let mut fast = PersonSelect::new(w * h);
-            let mut plain = PersonSelect::new(w * h);
+            let mut fast = PersonSelect::new(w, h);
+            let mut plain = PersonSelect::new(w, h);
             plain.plain = true;
             fast.run(&config, &proj, target, &mut a);
             plain.run(&config, &proj, target, &mut b);

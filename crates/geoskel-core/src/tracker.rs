@@ -470,7 +470,7 @@ impl Tracker {
             pre,
             proj,
             fg: Foreground::new(w, h),
-            select: crate::person::PersonSelect::new(w * h),
+            select: crate::person::PersonSelect::new(w, h),
             graph: Graph::new(w, h),
             heap: RadixHeap::new(n),
             buckets: BucketQueue::new(n),

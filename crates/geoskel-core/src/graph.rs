@@ -433,20 +433,33 @@ fn build_graph_impl<const AVX2: bool>(
         return;
     }
     let (x0, x1) = (roi.x0, roi.x1);
-    let span = x1 - x0 + 2;
     let rows = &mut *graph.rows;
     let weights = &mut graph.weights;
-    let load = |dst: &mut [Vec<f32>; 3], y: usize| {
-        let pts = &fg.points[y * w + x0 - 1..y * w + x1 + 1];
-        let zs = &fg.depth_m[y * w + x0 - 1..y * w + x1 + 1];
+    // Row y's columns x0 − 1 + lo .. x0 − 1 + hi, at indices lo .. hi: only those
+    // the row's edges and those of the row above read (the rest of the region's
+    // width is never read, and keeps what earlier rows left).
+    let load = |dst: &mut [Vec<f32>; 3], y: usize, (lo, hi): (usize, usize)| {
+        let at = y * w + x0 - 1;
+        let pts = &fg.points[at + lo..at + hi];
+        let zs = &fg.depth_m[at + lo..at + hi];
         let [dx, dy, dz] = dst;
-        for (j, (p, &z)) in pts.iter().zip(zs).enumerate() {
+        for (j, (p, &z)) in (lo..hi).zip(pts.iter().zip(zs)) {
             // Non-foreground pixels get z = 0 (their points are stale).
             dx[j] = p[0];
             dy[j] = p[1];
             dz[j] = z;
         }
     };
+    // Row y's run from its first to its last foreground pixel, `[a, b)` in j (the
+    // region's box is several times the person's area: arms out, legs apart).
+    let run_of = |y: usize| {
+        let zc = &fg.depth_m[y * w + x0..y * w + x1];
+        zc.iter()
+            .position(|&z| z > 0.0)
+            .map(|a| (a, zc.iter().rposition(|&z| z > 0.0).map_or(a, |b| b) + 1))
+    };
+    // What a row's own edges read of it: its run and the pixel right of it.
+    let own = |run: Option<(usize, usize)>| run.map_or((0, 0), |(a, b)| (a + 1, b + 2));
     // The row above the region holds no foreground: no edges upward.
     {
         let (pa, pb) = rows.prev_run;
@@ -455,24 +468,28 @@ fn build_graph_impl<const AVX2: bool>(
         }
         rows.prev_run = (0, 0);
     }
-    load(&mut rows.xyz[0], roi.y0);
+    let mut run = run_of(roi.y0);
+    load(&mut rows.xyz[0], roi.y0, own(run));
     let mut fwd_edges = 0usize;
     let (mut lo, mut hi) = (f32::INFINITY.to_bits(), 0u32);
     for y in roi.y0..roi.y1 {
-        load(&mut rows.xyz[1], y + 1);
+        // The row below: what its own edges read, and what this row's edges down
+        // read (its run widened by one pixel each side).
+        let below = run_of(y + 1);
+        let (oa, ob) = own(below);
+        let range = match run {
+            Some((a, b)) if oa < ob => (a.min(oa), (b + 2).max(ob)),
+            Some((a, b)) => (a, b + 2),
+            None => (oa, ob),
+        };
+        load(&mut rows.xyz[1], y + 1, range);
         let RowScratch {
             xyz,
             fw,
             up,
             prev_run,
         } = &mut *rows;
-        // Only this row's run from its first to its last foreground pixel (the
-        // region's box is several times the person's area: arms out, legs apart).
-        let zc = &xyz[0][2][1..span - 1];
-        let run = zc
-            .iter()
-            .position(|&z| z > 0.0)
-            .map(|a| (a, zc.iter().rposition(|&z| z > 0.0).map_or(a, |b| b) + 1));
+        // Only this row's run.
         if let Some((a, b)) = run {
             let n = b - a;
             for (f, &k) in FORWARD.iter().enumerate() {
@@ -571,6 +588,7 @@ fn build_graph_impl<const AVX2: bool>(
         }
         *prev_run = (a, b);
         rows.xyz.swap(0, 1);
+        run = below;
     }
     graph.edges = 2 * fwd_edges;
     graph.weight_range = (f32::from_bits(lo), f32::from_bits(hi));
@@ -628,7 +646,8 @@ mod tests {
         /// (the second must not see the first's weights).
         #[test]
         fn fast_build_matches_the_plain_one(seed in any::<u64>(), w in 4usize..120,
-                                            h in 4usize..40, holes in 1u64..8) {
+                                            h in 4usize..40, holes in 1u64..8,
+                                            shaped in any::<bool>()) {
             let k = Intrinsics { width: w as u32, height: h as u32, fx: 60.0, fy: 60.0,
                 cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0 };
             let cfg = PreprocessConfig { median: crate::preprocess::MedianKernel::Off, ..Default::default() };
@@ -638,9 +657,18 @@ mod tests {
             let cfg = GraphConfig::default();
             let mut s = seed | 1;
             for _ in 0..2 {
-                let depth: Vec<u16> = (0..w * h).map(|_| {
+                // `shaped`: each row's foreground only between two random columns
+                // (or none), as a body's rows are, so that runs differ from row to
+                // row and what a row reads of the next changes with them.
+                let mut cut = (0usize, w);
+                let depth: Vec<u16> = (0..w * h).map(|i| {
                     s ^= s << 13; s ^= s >> 7; s ^= s << 17;
-                    if s % (holes + 1) == 0 { 0 } else { 1900 + (s >> 40) as u16 % 120 }
+                    if shaped && i % w == 0 {
+                        let (a, b) = ((s >> 20) as usize % w, (s >> 36) as usize % (w + 1));
+                        cut = if s % 7 == 0 { (0, 0) } else { (a.min(b), a.max(b)) };
+                    }
+                    let x = i % w;
+                    if s % (holes + 1) == 0 || x < cut.0 || x >= cut.1 { 0 } else { 1900 + (s >> 40) as u16 % 120 }
                 }).collect();
                 pre.run(&depth, &mut fg);
                 build_graph(&cfg, &fg, 1.0 / 60.0, &mut g);

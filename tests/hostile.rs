@@ -338,6 +338,26 @@ fn statm_rss_kb() -> u64 {
 
 #[test]
 fn soak_a_recording_replayed_100_times_gives_the_same_output_in_flat_memory() {
+    // Resident memory is the process's: the other tests of this binary, run in
+    // parallel threads, would move it. So the soak runs in a process of its own
+    // (this test binary again, this test only), and this test checks its outcome.
+    const CHILD: &str = "GEOSKEL_SOAK_CHILD";
+    if std::env::var_os(CHILD).is_none() {
+        let name = "soak_a_recording_replayed_100_times_gives_the_same_output_in_flat_memory";
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([name, "--exact", "--test-threads=1", "--nocapture"])
+            .env(CHILD, "1")
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned()
+            + &String::from_utf8_lossy(&out.stderr);
+        assert!(
+            out.status.success(),
+            "the soak's own process failed:\n{text}"
+        );
+        assert!(text.contains("1 passed"), "the soak did not run:\n{text}");
+        return;
+    }
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/tof_average_wave");
     let rec = Recording::open(&path).unwrap();
     let mut frames = Vec::new();

@@ -2,7 +2,7 @@
 //! furniture moved since the background was taken, stray pixels.
 
 use crate::camera::Projection;
-use crate::preprocess::{Foreground, Roi};
+use crate::preprocess::{any_bit, Foreground, Roi};
 
 /// Most connected parts told apart per frame; smaller specks (fewer than
 /// [`SPECK_PIXELS`] pixels) are not counted.
@@ -147,21 +147,6 @@ fn next_zero(m: &[u64], from: usize) -> usize {
             None => return 64 * m.len(),
         }
     }
-}
-
-/// Whether any bit of `lo..hi` is set.
-#[inline]
-fn any(m: &[u64], lo: usize, hi: usize) -> bool {
-    if lo >= hi {
-        return false;
-    }
-    let (wa, wb) = (lo / 64, (hi - 1) / 64);
-    let ma = u64::MAX << (lo % 64);
-    let mb = u64::MAX >> (63 - (hi - 1) % 64);
-    if wa == wb {
-        return m[wa] & ma & mb != 0;
-    }
-    m[wa] & ma != 0 || m[wb] & mb != 0 || m[wa + 1..wb].iter().any(|&v| v != 0)
 }
 
 impl PersonSelect {
@@ -408,9 +393,9 @@ impl PersonSelect {
                     while q < prev_len && prev[q].0 as usize <= b {
                         let (c, d, lq) = prev[q];
                         let (c, d) = (c as usize, d as usize);
-                        if any(m1, a.max(c), b.min(d))
-                            || any(m0, a.max(c + 1), b.min(d + 1))
-                            || any(m2, a.max(c.saturating_sub(1)), b.min(d.saturating_sub(1)))
+                        if any_bit(m1, a.max(c), b.min(d))
+                            || any_bit(m0, a.max(c + 1), b.min(d + 1))
+                            || any_bit(m2, a.max(c.saturating_sub(1)), b.min(d.saturating_sub(1)))
                         {
                             union(parent, lab, lq);
                         }

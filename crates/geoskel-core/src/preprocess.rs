@@ -827,32 +827,20 @@ fn widen_bits(bits: &mut [u64], r: usize) {
     }
 }
 
-/// Whether any bit in `[a, b)` is set.
+/// Whether any bit in `[a, b)` is set (`b` clamped to the mask's end).
 #[inline]
-fn any_bit(bits: &[u64], a: usize, b: usize) -> bool {
+pub(crate) fn any_bit(bits: &[u64], a: usize, b: usize) -> bool {
     let b = b.min(bits.len() * 64);
     if a >= b {
         return false;
     }
     let (wa, wb) = (a / 64, (b - 1) / 64);
-    for k in wa..=wb {
-        let mut m = u64::MAX;
-        if k == wa {
-            m &= u64::MAX << (a % 64);
-        }
-        if k == wb {
-            let e = (b - 1) % 64;
-            m &= if e == 63 {
-                u64::MAX
-            } else {
-                (1u64 << (e + 1)) - 1
-            };
-        }
-        if bits[k] & m != 0 {
-            return true;
-        }
+    let ma = u64::MAX << (a % 64);
+    let mb = u64::MAX >> (63 - (b - 1) % 64);
+    if wa == wb {
+        return bits[wa] & ma & mb != 0;
     }
-    false
+    bits[wa] & ma != 0 || bits[wb] & mb != 0 || bits[wa + 1..wb].iter().any(|&v| v != 0)
 }
 
 /// [`median_filter`] only where a raw foreground pixel (`raw_bits`, one bit per
@@ -1391,6 +1379,20 @@ mod tests {
             let ones = bits.count_ones();
             net.apply(&mut v);
             assert_eq!(v[4][0], (ones >= 5) as u16);
+        }
+    }
+
+    proptest! {
+        /// `any_bit` equals a bit-by-bit look at `[a, b)`, `b` clamped to the mask
+        /// (ranges within a word, across words, empty, and past the end).
+        #[test]
+        fn any_bit_matches_a_bit_loop(words in proptest::collection::vec(
+                                          prop_oneof![Just(0u64), any::<u64>(),
+                                                      (0u32..64).prop_map(|k| 1u64 << k)], 1..5),
+                                      a in 0usize..330, len in 0usize..200) {
+            let b = a + len;
+            let want = (a..b.min(words.len() * 64)).any(|i| words[i / 64] >> (i % 64) & 1 != 0);
+            prop_assert_eq!(any_bit(&words, a, b), want);
         }
     }
 

@@ -996,6 +996,8 @@ pub struct Preprocess {
     /// `lowest_raw` the smallest.
     fg_max_raw: Vec<u16>,
     lowest_raw: u16,
+    /// Pass 2 one pixel at a time (the reference path, for tests).
+    pub(crate) plain: bool,
 }
 
 impl Preprocess {
@@ -1045,6 +1047,7 @@ impl Preprocess {
             background_m,
             fg_max_raw: Vec::new(),
             lowest_raw: 1,
+            plain: false,
         };
         // The foreground test is monotone in depth (near enough, not beyond the
         // background's margin): its bounds in raw units, found by bisection on the
@@ -1225,6 +1228,8 @@ impl Preprocess {
             y1: work.y1.min(h - 1),
         };
         let mut stats = Stats::new();
+        #[cfg(target_arch = "x86_64")]
+        let fast = !self.plain && std::arch::is_x86_feature_detected!("avx2");
         for y in inner.y0..inner.y1 {
             // Only near raw foreground (within the median's window) was filtered:
             // the raw bits of rows y − r ..= y + r, widened by r columns, then their
@@ -1240,25 +1245,307 @@ impl Preprocess {
                 if inner.x1 < base + 64 {
                     m &= (1u64 << (inner.x1 - base)) - 1;
                 }
-                while m != 0 {
-                    let x = base + m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let i = y * w + x;
-                    let d = out.filtered[i];
-                    if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, (x, y), d) {
-                        continue;
-                    }
-                    let z = d as f32 * self.unit_m;
-                    out.depth_m[i] = z;
-                    let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
-                    out.points[i] = p;
-                    stats.add(x, y, p);
+                #[cfg(target_arch = "x86_64")]
+                if fast {
+                    // SAFETY: AVX2 was detected.
+                    unsafe { self.word_avx2(out, (base, y), m, &mut stats) };
+                    continue;
                 }
+                self.block_plain(out, (base, y), m, &mut stats);
             }
         }
         out.dirty = inner;
         stats.store(out);
     }
+
+    /// Pass 2 for the pixels `(x0 + b, y)` of the set bits `b` of `lanes`, one at a
+    /// time: the reference for [`Self::block_avx2`].
+    #[inline]
+    fn block_plain(
+        &self,
+        out: &mut Foreground,
+        (x0, y): (usize, usize),
+        mut lanes: u64,
+        stats: &mut Stats,
+    ) {
+        let w = self.width;
+        while lanes != 0 {
+            let x = x0 + lanes.trailing_zeros() as usize;
+            lanes &= lanes - 1;
+            let i = y * w + x;
+            let d = out.filtered[i];
+            if !self.is_foreground_raw(i, d) || self.is_flying(&out.filtered, (x, y), d) {
+                continue;
+            }
+            let z = d as f32 * self.unit_m;
+            out.depth_m[i] = z;
+            let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
+            out.points[i] = p;
+            stats.add(x, y, p);
+        }
+    }
+
+    /// Pass 2 for word `m` of a row's pixels to test (`base` its first column):
+    /// [`Self::block_avx2`] for each eight of them holding any, [`Self::block_plain`]
+    /// near the frame's edge; then the row's box and ranges once.
+    ///
+    /// # Safety
+    /// AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn word_avx2(
+        &self,
+        out: &mut Foreground,
+        (base, y): (usize, usize),
+        m: u64,
+        stats: &mut Stats,
+    ) {
+        use std::arch::x86_64::*;
+        let w = self.width;
+        // The farthest a block reads from its first pixel (the flying-pixel test's
+        // second neighbour, two rows and two columns away).
+        let reach = 2 * w + 2;
+        let mut acc = Ranges(
+            _mm256_setzero_ps(),
+            _mm256_set1_ps(f32::INFINITY),
+            _mm256_set1_ps(f32::NEG_INFINITY),
+        );
+        let (mut first, mut last) = (usize::MAX, 0);
+        for j in 0..8 {
+            let lanes = (m >> (8 * j)) as u8;
+            if lanes == 0 {
+                continue;
+            }
+            let x0 = base + 8 * j;
+            let i0 = y * w + x0;
+            if i0 >= reach && i0 + reach + 8 <= w * self.height {
+                // SAFETY: AVX2 is enabled here; every load lies within i0 ± reach
+                // (+ 8) of the frame, checked just above.
+                let keep = unsafe { self.block_avx2(out, (x0, y), lanes, stats, &mut acc) };
+                if keep != 0 {
+                    first = first.min(x0 + keep.trailing_zeros() as usize);
+                    last = x0 + 31 - keep.leading_zeros() as usize;
+                }
+            } else {
+                // (The plain block keeps its own box and ranges.)
+                self.block_plain(out, (x0, y), lanes as u64, stats);
+            }
+        }
+        if first != usize::MAX {
+            stats.add_span(first, last + 1, y);
+            // Depth and height ranges: min and max do not depend on the order (no
+            // NaN, no −0 among these values).
+            stats.zmax = stats.zmax.max(hmax(acc.0));
+            stats.ylo = stats.ylo.min(hmin(acc.1));
+            stats.yhi = stats.yhi.max(hmax(acc.2));
+        }
+    }
+
+    /// [`Self::block_plain`] for eight pixels `x0 .. x0 + 8` of row `y` at once (the
+    /// set bits of `lanes`): the foreground test, the flying-pixel test and the
+    /// back-projection in eight lanes, the same operations in the same order on
+    /// each; then the accepted pixels' points and sums one by one, in order.
+    ///
+    /// # Safety
+    /// AVX2; `i0 = y × width + x0` with `i0 ≥ 2 × width + 2` and
+    /// `i0 + 2 × width + 10 ≤ width × height`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn block_avx2(
+        &self,
+        out: &mut Foreground,
+        (x0, y): (usize, usize),
+        lanes: u8,
+        stats: &mut Stats,
+        acc: &mut Ranges,
+    ) -> u32 {
+        use std::arch::x86_64::*;
+        let (w, h) = (self.width, self.height);
+        let i0 = y * w + x0;
+        let f = out.filtered.as_ptr();
+        // SAFETY (all loads): within i0 − 2w − 2 ..= i0 + 2w + 10 of the frame, as
+        // the caller guarantees; eight u16 each, unaligned.
+        let load = |i: usize| unsafe {
+            _mm256_cvtepu16_epi32(_mm_loadu_si128(f.add(i) as *const __m128i))
+        };
+        let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+        let near = _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(lanes as i32), bit), bit);
+        let d = load(i0);
+        // SAFETY: fg_max_raw is width × height long, like the frame.
+        let lim = unsafe {
+            _mm256_cvtepu16_epi32(_mm_loadu_si128(
+                self.fg_max_raw.as_ptr().add(i0) as *const __m128i
+            ))
+        };
+        // is_foreground_raw: lowest <= d <= lim.
+        let bad = _mm256_or_si256(
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(self.lowest_raw as i32), d),
+            _mm256_cmpgt_epi32(d, lim),
+        );
+        let mut ok = _mm256_andnot_si256(bad, near);
+        if _mm256_movemask_ps(_mm256_castsi256_ps(ok)) == 0 {
+            return 0;
+        }
+        let unit = _mm256_set1_ps(self.unit_m);
+        let z = _mm256_mul_ps(_mm256_cvtepi32_ps(d), unit);
+        let xs = _mm256_add_epi32(
+            _mm256_set1_epi32(x0 as i32),
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        );
+        let jump = self.config.flying_pixel_jump_m;
+        if jump > 0.0 && y >= 2 && y + 2 < h {
+            // is_flying, lane by lane: t = max(jump, px × z × 1/f) / unit, truncated
+            // (clamped first: any t past the largest depth step tests the same).
+            let thr = _mm256_div_ps(
+                _mm256_max_ps(
+                    _mm256_set1_ps(jump),
+                    _mm256_mul_ps(
+                        _mm256_mul_ps(_mm256_set1_ps(self.config.flying_pixel_jump_px), z),
+                        _mm256_set1_ps(self.inv_f),
+                    ),
+                ),
+                unit,
+            );
+            let t = _mm256_cvttps_epi32(_mm256_min_ps(thr, _mm256_set1_ps(1.0e6)));
+            let neg_t = _mm256_sub_epi32(_mm256_setzero_si256(), t);
+            let zero = _mm256_setzero_si256();
+            let max = _mm256_set1_epi32(u16::MAX as i32);
+            let invalid = |v: __m256i| {
+                _mm256_or_si256(_mm256_cmpeq_epi32(v, zero), _mm256_cmpeq_epi32(v, max))
+            };
+            let mut fly = zero;
+            for s in [1, w, w + 1, w - 1] {
+                let (za, zb) = (load(i0 - s), load(i0 + s));
+                let (zaa, zbb) = (load(i0 - 2 * s), load(i0 + 2 * s));
+                let (da, db) = (_mm256_sub_epi32(za, d), _mm256_sub_epi32(d, zb));
+                let step = _mm256_or_si256(
+                    _mm256_and_si256(_mm256_cmpgt_epi32(da, t), _mm256_cmpgt_epi32(db, t)),
+                    _mm256_and_si256(_mm256_cmpgt_epi32(neg_t, da), _mm256_cmpgt_epi32(neg_t, db)),
+                );
+                // Not flat on a side: its second neighbour valid and more than t
+                // from the first.
+                let bent_a = _mm256_andnot_si256(
+                    invalid(zaa),
+                    _mm256_cmpgt_epi32(_mm256_abs_epi32(_mm256_sub_epi32(zaa, za)), t),
+                );
+                let bent_b = _mm256_andnot_si256(
+                    invalid(zbb),
+                    _mm256_cmpgt_epi32(_mm256_abs_epi32(_mm256_sub_epi32(zb, zbb)), t),
+                );
+                let hit = _mm256_andnot_si256(
+                    _mm256_or_si256(
+                        _mm256_or_si256(invalid(za), invalid(zb)),
+                        _mm256_or_si256(bent_a, bent_b),
+                    ),
+                    step,
+                );
+                fly = _mm256_or_si256(fly, hit);
+            }
+            // Only off the border: 2 <= x < w − 2.
+            let inside = _mm256_and_si256(
+                _mm256_cmpgt_epi32(xs, _mm256_set1_epi32(1)),
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(w as i32 - 2), xs),
+            );
+            ok = _mm256_andnot_si256(_mm256_and_si256(fly, inside), ok);
+        }
+        let keep = _mm256_movemask_ps(_mm256_castsi256_ps(ok)) as u32;
+        if keep == 0 {
+            return 0;
+        }
+        let p = &self.proj;
+        let px = _mm256_mul_ps(
+            _mm256_mul_ps(
+                _mm256_sub_ps(_mm256_cvtepi32_ps(xs), _mm256_set1_ps(p.cx)),
+                z,
+            ),
+            _mm256_set1_ps(p.inv_fx),
+        );
+        let py = _mm256_mul_ps(
+            _mm256_mul_ps(_mm256_set1_ps(y as f32 - p.cy), z),
+            _mm256_set1_ps(p.inv_fy),
+        );
+        // SAFETY: lanes up to i0 + 8 <= width × height (the caller's bound); only
+        // the accepted ones are written.
+        unsafe { _mm256_maskstore_ps(out.depth_m.as_mut_ptr().add(i0), ok, z) };
+        let (mut zs, mut xv, mut yv) = ([0.0f32; 8], [0.0f32; 8], [0.0f32; 8]);
+        let (mut zd, mut xd, mut yd) = ([0.0f64; 8], [0.0f64; 8], [0.0f64; 8]);
+        // SAFETY: eight f32 and eight f64 each, unaligned stores.
+        unsafe {
+            _mm256_storeu_ps(zs.as_mut_ptr(), z);
+            _mm256_storeu_ps(xv.as_mut_ptr(), px);
+            _mm256_storeu_ps(yv.as_mut_ptr(), py);
+            for (v, d) in [(z, &mut zd), (px, &mut xd), (py, &mut yd)] {
+                _mm256_storeu_pd(d.as_mut_ptr(), _mm256_cvtps_pd(_mm256_castps256_ps128(v)));
+                _mm256_storeu_pd(
+                    d.as_mut_ptr().add(4),
+                    _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v)),
+                );
+            }
+        }
+        // The points and sums of the pixels kept, in order (the sums' order fixes
+        // their bits).
+        let pts = &mut out.points[i0..i0 + 8];
+        if keep == 0xff {
+            for l in 0..8 {
+                pts[l] = [xv[l], yv[l], zs[l]];
+                stats.sum[0] += xd[l];
+                stats.sum[1] += yd[l];
+                stats.sum[2] += zd[l];
+            }
+        } else {
+            let mut k = keep;
+            while k != 0 {
+                let l = k.trailing_zeros() as usize;
+                k &= k - 1;
+                pts[l] = [xv[l], yv[l], zs[l]];
+                stats.sum[0] += xd[l];
+                stats.sum[1] += yd[l];
+                stats.sum[2] += zd[l];
+            }
+        }
+        stats.count += keep.count_ones() as usize;
+        let okf = _mm256_castsi256_ps(ok);
+        acc.0 = _mm256_max_ps(acc.0, _mm256_blendv_ps(_mm256_setzero_ps(), z, okf));
+        acc.1 = _mm256_min_ps(
+            acc.1,
+            _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), py, okf),
+        );
+        acc.2 = _mm256_max_ps(
+            acc.2,
+            _mm256_blendv_ps(_mm256_set1_ps(f32::NEG_INFINITY), py, okf),
+        );
+        keep
+    }
+}
+
+/// Per lane, the largest depth and the smallest and largest height kept so far
+/// in a row's fast blocks.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Ranges(
+    std::arch::x86_64::__m256,
+    std::arch::x86_64::__m256,
+    std::arch::x86_64::__m256,
+);
+
+/// The largest of eight lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn hmax(v: std::arch::x86_64::__m256) -> f32 {
+    use std::arch::x86_64::*;
+    let m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+    _mm_cvtss_f32(_mm_max_ss(m, _mm_shuffle_ps(m, m, 1)))
+}
+
+/// The smallest of eight lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn hmin(v: std::arch::x86_64::__m256) -> f32 {
+    use std::arch::x86_64::*;
+    let m = _mm_min_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    let m = _mm_min_ps(m, _mm_movehl_ps(m, m));
+    _mm_cvtss_f32(_mm_min_ss(m, _mm_shuffle_ps(m, m, 1)))
 }
 
 /// Box, count and centroid of foreground pixels, accumulated as they are found.
@@ -1287,6 +1574,15 @@ impl Stats {
             ylo: f32::INFINITY,
             yhi: f32::NEG_INFINITY,
         }
+    }
+
+    /// The box's part of [`Self::add`] for pixels `x0 .. x1` of row `y`.
+    #[inline]
+    fn add_span(&mut self, x0: usize, x1: usize, y: usize) {
+        self.roi.x0 = self.roi.x0.min(x0);
+        self.roi.x1 = self.roi.x1.max(x1);
+        self.roi.y0 = self.roi.y0.min(y);
+        self.roi.y1 = self.roi.y1.max(y + 1);
     }
 
     #[inline]
@@ -1431,6 +1727,65 @@ mod tests {
                 let x1 = fgs.iter().map(|&i| i % w + 1).max().unwrap();
                 prop_assert_eq!((fg.roi.x0, fg.roi.x1, fg.roi.y0, fg.roi.y1),
                                 (x0, x1, fgs[0] / w, fgs[fgs.len() - 1] / w + 1));
+            }
+        }
+
+        /// The fast pass 2 (eight pixels at a time) gives what the plain one does,
+        /// bit for bit: filtered depths, depths, points, box, count, centroid and
+        /// ranges, over two frames into one `Foreground` (the first one's pixels
+        /// cleared), with and without flying-pixel removal and a background.
+        #[test]
+        fn fast_pass_matches_the_plain_one(w in 4usize..150, h in 4usize..40,
+                                           seed in any::<u64>(), kernel in 0usize..3,
+                                           jump in prop_oneof![Just(0.0f32), 0.01f32..0.1],
+                                           jump_px in 0.0f32..6.0, with_bg in any::<bool>()) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let k = crate::camera::Intrinsics { width: w as u32, height: h as u32, fx: 40.0,
+                fy: 41.0, cx: w as f64 / 2.0 - 0.5, cy: h as f64 / 2.0 + 0.25,
+                depth_unit_m: 0.001, fps: 30.0 };
+            let config = PreprocessConfig {
+                median: [MedianKernel::Off, MedianKernel::K3, MedianKernel::K5][kernel],
+                flying_pixel_jump_m: jump,
+                flying_pixel_jump_px: jump_px,
+                ..PreprocessConfig::default()
+            };
+            let (cw, ch) = (2 + (rnd() % 9) as usize, 2 + (rnd() % 7) as usize);
+            let bg: Vec<u16> = (0..w * h).map(|_| 3000 + (rnd() % 200) as u16).collect();
+            let frame = |rnd: &mut dyn FnMut() -> u64| -> Vec<u16> {
+                (0..w * h).map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    let layer = [900u16, 1500, 2200, 3100][(x / cw + y / ch + (x * y) % 3) % 4];
+                    match rnd() % 24 {
+                        0 => 0,
+                        1 => u16::MAX,
+                        2 => 1200 + (rnd() % 900) as u16,
+                        _ => layer + (rnd() % 12) as u16,
+                    }
+                }).collect()
+            };
+            let proj = k.projection();
+            let mut fast = Preprocess::new(config.clone(), w, h, 0.001, proj,
+                                           with_bg.then_some(&bg[..]));
+            let mut plain = fast.clone();
+            plain.plain = true;
+            fast.plain = false;
+            let (mut a, mut b) = (Foreground::new(w, h), Foreground::new(w, h));
+            for _ in 0..2 {
+                let depth = frame(&mut rnd);
+                fast.run(&depth, &mut a);
+                plain.run(&depth, &mut b);
+                prop_assert_eq!(&a.filtered, &b.filtered);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(&a.depth_m), bits(&b.depth_m));
+                let pts = |f: &Foreground| f.points.iter().flat_map(|p| p.map(f32::to_bits)).collect::<Vec<_>>();
+                prop_assert_eq!(pts(&a), pts(&b));
+                prop_assert_eq!((a.roi.x0, a.roi.x1, a.roi.y0, a.roi.y1),
+                                (b.roi.x0, b.roi.x1, b.roi.y0, b.roi.y1));
+                prop_assert_eq!(a.count, b.count);
+                prop_assert_eq!(a.centroid.map(f32::to_bits), b.centroid.map(f32::to_bits));
+                prop_assert_eq!(a.max_depth_m.to_bits(), b.max_depth_m.to_bits());
+                prop_assert_eq!(a.y_range_m.map(f32::to_bits), b.y_range_m.map(f32::to_bits));
             }
         }
 

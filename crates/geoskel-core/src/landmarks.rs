@@ -765,24 +765,15 @@ pub fn torso_normals(
         }
     };
     // Per half: count, sums and sums of products, relative to the centre.
-    let mut acc = [Moments::default(); 2];
-    for y in roi.y0..roi.y1 {
-        let row = y * w;
-        for x in roi.x0..roi.x1 {
-            let j = row + x;
-            let d = map.dist[j];
-            if !(d < max_dist_m) || !fg.is_fg(j) {
-                continue;
-            }
-            let p = fg.points[j];
-            let v = [
-                (p[0] - center[0]) as f64,
-                (p[1] - center[1]) as f64,
-                (p[2] - center[2]) as f64,
-            ];
-            acc[usize::from(v[1] > 0.0)].add(v);
-        }
-    }
+    #[cfg(target_arch = "x86_64")]
+    let acc = if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe { torso_sums_avx2(fg, map, center, max_dist_m, roi) }
+    } else {
+        torso_sums(fg, map, center, max_dist_m, roi)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let acc = torso_sums(fg, map, center, max_dist_m, roi);
     acc.map(|a| {
         if a.n < min_points.max(3) as f64 {
             return None;
@@ -807,6 +798,125 @@ pub fn torso_normals(
         };
         let out = [(s * v[0]) as f32, (s * v[1]) as f32, (s * v[2]) as f32];
         out.iter().all(|x| x.is_finite()).then_some(out)
+    })
+}
+
+/// [`torso_normals`]' moments: of the foreground points of `roi` within
+/// `max_dist_m` of the centre (geodesically), relative to `center`, per half (below
+/// and above it), in raster order. The reference for [`torso_sums_avx2`].
+fn torso_sums(
+    fg: &Foreground,
+    map: &GeodesicMap,
+    center: [f32; 3],
+    max_dist_m: f32,
+    roi: Roi,
+) -> [Moments; 2] {
+    let w = fg.width;
+    let mut acc = [Moments::default(); 2];
+    for y in roi.y0..roi.y1 {
+        let row = y * w;
+        for x in roi.x0..roi.x1 {
+            let j = row + x;
+            let d = map.dist[j];
+            if !(d < max_dist_m) || !fg.is_fg(j) {
+                continue;
+            }
+            let p = fg.points[j];
+            let v = [
+                (p[0] - center[0]) as f64,
+                (p[1] - center[1]) as f64,
+                (p[2] - center[2]) as f64,
+            ];
+            acc[usize::from(v[1] > 0.0)].add(v);
+        }
+    }
+    acc
+}
+
+/// [`torso_sums`] with the pixels tested eight at a time and each half's ten
+/// moments in the lanes of three registers: every lane adds the same products in
+/// the same order as the scalar sums, so the bits are the same.
+///
+/// # Safety
+/// AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn torso_sums_avx2(
+    fg: &Foreground,
+    map: &GeodesicMap,
+    center: [f32; 3],
+    max_dist_m: f32,
+    roi: Roi,
+) -> [Moments; 2] {
+    use std::arch::x86_64::*;
+    let w = fg.width;
+    // Lanes: a = [n, Σx, Σy, Σz], b = [Σxx, Σxy, Σxz, Σyy], c = [Σyz, Σzz].
+    let mut a = [_mm256_setzero_pd(); 2];
+    let mut b = [_mm256_setzero_pd(); 2];
+    let mut c = [_mm_setzero_pd(); 2];
+    let mut add = |j: usize| {
+        let p = fg.points[j];
+        let v = [
+            (p[0] - center[0]) as f64,
+            (p[1] - center[1]) as f64,
+            (p[2] - center[2]) as f64,
+        ];
+        let h = usize::from(v[1] > 0.0);
+        a[h] = _mm256_add_pd(a[h], _mm256_setr_pd(1.0, v[0], v[1], v[2]));
+        b[h] = _mm256_add_pd(
+            b[h],
+            _mm256_mul_pd(
+                _mm256_setr_pd(v[0], v[0], v[0], v[1]),
+                _mm256_setr_pd(v[0], v[1], v[2], v[1]),
+            ),
+        );
+        c[h] = _mm_add_pd(
+            c[h],
+            _mm_mul_pd(_mm_setr_pd(v[1], v[2]), _mm_setr_pd(v[2], v[2])),
+        );
+    };
+    let (lim, zero) = (_mm256_set1_ps(max_dist_m), _mm256_setzero_ps());
+    for y in roi.y0..roi.y1 {
+        let row = y * w;
+        let mut x = roi.x0;
+        while x + 8 <= roi.x1 {
+            let j = row + x;
+            let (d, z) = (&map.dist[j..j + 8], &fg.depth_m[j..j + 8]);
+            // SAFETY: eight values each (the slices just taken), unaligned loads.
+            let (d, z) = unsafe { (_mm256_loadu_ps(d.as_ptr()), _mm256_loadu_ps(z.as_ptr())) };
+            // d < max (false for NaN) and z > 0, as the scalar test has them.
+            let ok = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LT_OQ>(d, lim),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(z, zero),
+            );
+            let mut m = _mm256_movemask_ps(ok) as u32;
+            while m != 0 {
+                let l = m.trailing_zeros() as usize;
+                m &= m - 1;
+                add(j + l);
+            }
+            x += 8;
+        }
+        for x in x..roi.x1 {
+            let j = row + x;
+            if map.dist[j] < max_dist_m && fg.is_fg(j) {
+                add(j);
+            }
+        }
+    }
+    std::array::from_fn(|h| {
+        let (mut av, mut bv, mut cv) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 2]);
+        // SAFETY: four, four and two f64, unaligned stores.
+        unsafe {
+            _mm256_storeu_pd(av.as_mut_ptr(), a[h]);
+            _mm256_storeu_pd(bv.as_mut_ptr(), b[h]);
+            _mm_storeu_pd(cv.as_mut_ptr(), c[h]);
+        }
+        Moments {
+            n: av[0],
+            sum: [av[1], av[2], av[3]],
+            prod: [bv[0], bv[1], bv[2], bv[3], cv[0], cv[1]],
+        }
     })
 }
 
@@ -1201,6 +1311,48 @@ mod tests {
     }
 
     proptest::proptest! {
+        /// The torso's moments summed with eight-pixel tests and lane-wise sums
+        /// equal the scalar sums bit for bit (regions of any width, distances
+        /// beyond the limit, unreached or NaN, pixels off the foreground).
+        #[test]
+        fn fast_torso_sums_match_the_plain_ones(w in 3usize..70, h in 2usize..30,
+                                                seed in proptest::prelude::any::<u64>(),
+                                                lim in 0.0f32..1.2) {
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                return Ok(());
+            }
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let mut fg = Foreground::new(w, h);
+            let mut map = GeodesicMap::new(w * h);
+            for i in 0..w * h {
+                let r = rnd();
+                if r % 5 != 0 {
+                    let z = 1.5 + (r >> 40) as f32 / (1u64 << 24) as f32;
+                    fg.depth_m[i] = z;
+                    fg.points[i] = [((i % w) as f32 - 20.0) * z / 300.0,
+                                    ((i / w) as f32 - 9.0) * z / 300.0, z];
+                }
+                map.dist[i] = match rnd() % 11 {
+                    0 => f32::INFINITY,
+                    1 => f32::NAN,
+                    2 => lim,
+                    _ => (rnd() >> 40) as f32 / (1u64 << 24) as f32,
+                };
+            }
+            let x0 = (rnd() % w as u64) as usize;
+            let x1 = x0 + 1 + (rnd() % (w - x0) as u64) as usize;
+            let roi = Roi { x0, y0: 0, x1, y1: h };
+            let center = [0.01, -0.02, 1.9];
+            let plain = torso_sums(&fg, &map, center, lim, roi);
+            // SAFETY: AVX2 checked above.
+            let fast = unsafe { torso_sums_avx2(&fg, &map, center, lim, roi) };
+            let bits = |m: &[Moments; 2]| m.iter().flat_map(|m| {
+                std::iter::once(m.n).chain(m.sum).chain(m.prod).map(f64::to_bits)
+            }).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(bits(&fast), bits(&plain));
+        }
+
         /// The flood with the neighbours gathered eight at a time finds what the
         /// plain one does: the same extremities (tips, areas, regions, bit for bit)
         /// and the same region pixels, with and without peak splitting, on blobs

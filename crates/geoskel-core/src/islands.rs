@@ -141,10 +141,18 @@ impl Islands {
         let cols = crate::pixel::Columns::new(w);
         let pixel_area = inv_f.0 * inv_f.1;
         let inv_pitch = inv_f.0.max(inv_f.1);
-        for y in roi.y0..roi.y1 {
+        // The unreached foreground pixels (every island's pixels are among them,
+        // each in one island): once that many have been flooded, no island is
+        // left further on and the scan stops (the plain path scans on).
+        let unreached = fg.count.saturating_sub(map.settled);
+        let mut found = 0usize;
+        'scan: for y in roi.y0..roi.y1 {
             let row = y * w;
             let mut x = roi.x0;
             while x < roi.x1 {
+                if found >= unreached && !self.plain {
+                    break 'scan;
+                }
                 // Sixteen pixels at a time while none is unreached foreground.
                 let end = (x + 16).min(roi.x1);
                 let (z, d) = (
@@ -233,6 +241,7 @@ impl Islands {
                     // The limb holding most of the island, if it holds half of it (a
                     // piece of a limb known from the last frame may be smaller).
                     let pixels = self.stack.len();
+                    found += pixels;
                     let hint = (0..4)
                         .filter(|&k| 2 * inside[k] >= pixels && inside[k] > 0)
                         .max_by_key(|&k| (inside[k], usize::MAX - k));

@@ -384,8 +384,6 @@ pub struct SegmentMaps {
     tmp: Vec<u16>,
     tmp2: Vec<u16>,
     stack: crate::buf::Buf<u32>,
-    /// The floods one neighbour at a time (the reference path, for tests).
-    pub(crate) plain: bool,
     /// Per row: the columns splatted to by the last propagation, from and to
     /// (`usize::MAX, 0` where none).
     spans: Vec<(usize, usize)>,
@@ -445,7 +443,6 @@ impl SegmentMaps {
             tmp: vec![0; n],
             tmp2: vec![0; n],
             stack: crate::buf::Buf::with_capacity(n),
-            plain: false,
             spans: vec![(usize::MAX, 0); height],
             cols: vec![(0, 0); height],
         }
@@ -511,17 +508,20 @@ impl SegmentMaps {
             self.stack.clear();
             self.stack.push(tip);
             m.values[tip as usize] = value(geo.dist[tip as usize]);
-            let fast = Fast::new(self.plain, graph);
             while let Some(p) = self.stack.pop() {
                 let p = p as usize;
                 bounds.add_xy(cols.xy(p));
-                let mut open = fast.open_unmarked(graph, &geo.dist, &m.values, tau, p);
-                while open != 0 {
-                    let k = open.trailing_zeros() as usize;
-                    open &= open - 1;
+                let ws = &graph.weights[p];
+                for (k, &wt) in ws.iter().enumerate() {
+                    if wt == NO_EDGE {
+                        continue;
+                    }
                     let q = graph.neighbour(p, k);
-                    m.values[q] = value(geo.dist[q]);
-                    self.stack.push(q as u32);
+                    let d = geo.dist[q];
+                    if m.values[q] == 0 && d > tau && d.is_finite() {
+                        m.values[q] = value(d);
+                        self.stack.push(q as u32);
+                    }
                 }
             }
         }
@@ -830,18 +830,20 @@ impl SegmentMaps {
         self.tmp2[tip as usize] = 1;
         let mut best = geo.dist[tip as usize];
         let mut s = 0;
-        let fast = Fast::new(self.plain, graph);
         while s < self.stack.len() {
             let p = self.stack[s] as usize;
             s += 1;
             best = best.min(geo.dist[p]);
-            let mut open = fast.open_unmarked(graph, &geo.dist, &self.tmp2, tau, p);
-            while open != 0 {
-                let k = open.trailing_zeros() as usize;
-                open &= open - 1;
+            for k in 0..8 {
+                if graph.weights[p][k] == NO_EDGE {
+                    continue;
+                }
                 let q = graph.neighbour(p, k);
-                self.tmp2[q] = 1;
-                self.stack.push(q as u32);
+                let d = geo.dist[q];
+                if self.tmp2[q] == 0 && d > tau && d.is_finite() {
+                    self.tmp2[q] = 1;
+                    self.stack.push(q as u32);
+                }
             }
         }
         for &p in &self.stack {
@@ -1195,114 +1197,6 @@ fn reconstruct(eroded: &[u16], orig: &[u16], dst: &mut [u16], w: usize, h: usize
     }
 }
 
-/// The floods' neighbour test, [`open_unmarked`], eight neighbours at a time
-/// where the processor has AVX2 and the pixel lies inside the frame.
-#[derive(Clone, Copy)]
-struct Fast {
-    avx2: bool,
-    /// Pixels `lo .. hi` have their eight neighbours, and the two bytes after the
-    /// last one, inside the frame.
-    lo: usize,
-    hi: usize,
-}
-
-impl Fast {
-    fn new(plain: bool, graph: &Graph) -> Fast {
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = !plain && std::arch::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = {
-            let _ = plain;
-            false
-        };
-        let n = graph.width * graph.height;
-        Fast {
-            avx2,
-            lo: graph.width + 1,
-            hi: n.saturating_sub(graph.width + 2),
-        }
-    }
-
-    #[inline]
-    fn open_unmarked(&self, graph: &Graph, dist: &[f32], marks: &[u16], tau: f32, u: usize) -> u32 {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2
-            && u >= self.lo
-            && u < self.hi
-            && dist.len() >= self.hi
-            && marks.len() >= self.hi
-        {
-            // SAFETY: AVX2 detected; u's neighbours and the two bytes past the
-            // last lie inside both slices (checked just above).
-            return unsafe { open_unmarked_avx2(graph, dist, marks, tau, u) };
-        }
-        open_unmarked(graph, dist, marks, tau, u)
-    }
-}
-
-/// The bits `k` of pixel `u`'s neighbours joined to it by an edge, not marked
-/// (`marks` zero there), beyond `tau` and reached: where a flood over the region
-/// of Eq. 4 goes on from `u`.
-#[inline]
-fn open_unmarked(graph: &Graph, dist: &[f32], marks: &[u16], tau: f32, u: usize) -> u32 {
-    let mut open = 0;
-    for (k, &wt) in graph.weights[u].iter().enumerate() {
-        if wt == NO_EDGE {
-            continue;
-        }
-        let q = graph.neighbour(u, k);
-        let d = dist[q];
-        if marks[q] == 0 && d > tau && d.is_finite() {
-            open |= 1 << k;
-        }
-    }
-    open
-}
-
-/// [`open_unmarked`] with the neighbours' distances and marks gathered at once.
-///
-/// # Safety
-/// AVX2; `u − width − 1 ..= u + width + 2` inside `dist` and `marks` (the marks
-/// are read as 32-bit words).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn open_unmarked_avx2(
-    graph: &Graph,
-    dist: &[f32],
-    marks: &[u16],
-    tau: f32,
-    u: usize,
-) -> u32 {
-    use std::arch::x86_64::*;
-    let o = graph.offsets.map(|v| v as i32);
-    let idx = _mm256_add_epi32(
-        _mm256_set1_epi32(u as i32),
-        _mm256_setr_epi32(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7]),
-    );
-    let inf = _mm256_set1_ps(f32::INFINITY);
-    // SAFETY: the weights of pixel u; the neighbours (and, for the 32-bit reads
-    // of the 16-bit marks, the next two bytes) lie in both slices (the caller's
-    // bound).
-    let (ws, d, mk) = unsafe {
-        (
-            _mm256_loadu_ps(graph.weights[u].as_ptr()),
-            _mm256_i32gather_ps::<4>(dist.as_ptr(), idx),
-            _mm256_i32gather_epi32::<2>(marks.as_ptr() as *const i32, idx),
-        )
-    };
-    let edge = _mm256_cmp_ps::<_CMP_NEQ_UQ>(ws, inf);
-    let beyond = _mm256_and_ps(
-        _mm256_cmp_ps::<_CMP_GT_OQ>(d, _mm256_set1_ps(tau)),
-        _mm256_cmp_ps::<_CMP_NEQ_OQ>(d, inf),
-    );
-    let unmarked = _mm256_cmpeq_epi32(
-        _mm256_and_si256(mk, _mm256_set1_epi32(0xFFFF)),
-        _mm256_setzero_si256(),
-    );
-    let open = _mm256_and_ps(_mm256_and_ps(edge, beyond), _mm256_castsi256_ps(unmarked));
-    _mm256_movemask_ps(open) as u32
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1312,39 +1206,6 @@ mod tests {
     fn pixel_of_reference(x: f32, n: usize) -> Option<usize> {
         let s = x.round();
         (s >= 0.0 && s < n as f32).then_some(s as usize)
-    }
-
-    proptest! {
-        /// The floods' neighbour test eight at a time equals the one-by-one test
-        /// at every pixel with its neighbours inside the frame: edges missing,
-        /// marks set, distances at τ, beyond it, unreached or NaN.
-        #[test]
-        fn fast_neighbour_test_matches_the_plain_one(w in 3usize..40, h in 3usize..30,
-                                                     seed in any::<u64>(), tau in 0.0f32..1.0) {
-            let mut s = seed | 1;
-            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
-            let n = w * h;
-            let mut graph = Graph::new(w, h);
-            for ws in graph.weights.iter_mut() {
-                for wt in ws.iter_mut() {
-                    *wt = match rnd() % 4 { 0 => NO_EDGE, 1 => f32::NAN, _ => 0.01 };
-                }
-            }
-            let dist: Vec<f32> = (0..n).map(|_| match rnd() % 6 {
-                0 => f32::INFINITY, 1 => f32::NAN, 2 => tau,
-                _ => (rnd() >> 40) as f32 / (1u64 << 24) as f32,
-            }).collect();
-            let marks: Vec<u16> = (0..n).map(|_| match rnd() % 3 {
-                0 => 0, 1 => 1, _ => (rnd() >> 48) as u16,
-            }).collect();
-            let fast = Fast::new(false, &graph);
-            let plain = Fast::new(true, &graph);
-            prop_assume!(fast.avx2);
-            for u in fast.lo..fast.hi {
-                prop_assert_eq!(fast.open_unmarked(&graph, &dist, &marks, tau, u),
-                                plain.open_unmarked(&graph, &dist, &marks, tau, u), "pixel {}", u);
-            }
-        }
     }
 
     proptest! {

@@ -223,8 +223,6 @@ pub struct ComponentScratch {
     carea: Vec<f32>,
     swept: Vec<u32>,
     sweep: u32,
-    /// The floods one neighbour at a time (the reference path, for tests).
-    pub(crate) plain: bool,
 }
 
 impl ComponentScratch {
@@ -242,7 +240,6 @@ impl ComponentScratch {
             carea: vec![0.0; n],
             swept: vec![0; n],
             sweep: 0,
-            plain: false,
         }
     }
     fn next_sweep(&mut self) -> u32 {
@@ -272,79 +269,6 @@ fn next_stamp(counter: &mut u32, marks: &mut [u32]) -> u32 {
         *counter = 1;
     }
     *counter
-}
-
-/// One node `u` of [`find_extremities`]'s flood: the bits `k` of its edges, and of
-/// those among them to a neighbour beyond τ (reached) not yet stamped with `pass`.
-#[inline]
-fn flood_step(
-    graph: &Graph,
-    dist: &[f32],
-    stamp: &[u32],
-    pass: u32,
-    tau: f32,
-    u: usize,
-) -> (u32, u32) {
-    let ws = &graph.weights[u];
-    let (mut edges, mut open) = (0u32, 0u32);
-    for (k, &wk) in ws.iter().enumerate() {
-        if wk == NO_EDGE {
-            continue;
-        }
-        edges |= 1 << k;
-        let v = graph.neighbour(u, k);
-        if stamp[v] != pass && dist[v] > tau && dist[v].is_finite() {
-            open |= 1 << k;
-        }
-    }
-    (edges, open)
-}
-
-/// [`flood_step`] with the eight neighbours' distances and stamps gathered at once.
-///
-/// # Safety
-/// AVX2; `u ± (width + 1)` inside `dist` and `stamp` (the frame).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn flood_step_avx2(
-    graph: &Graph,
-    dist: &[f32],
-    stamp: &[u32],
-    pass: u32,
-    tau: f32,
-    u: usize,
-) -> (u32, u32) {
-    use std::arch::x86_64::*;
-    debug_assert!(u > graph.width && u + graph.width + 1 < dist.len().min(stamp.len()));
-    let o = graph.offsets.map(|v| v as i32);
-    let idx = _mm256_add_epi32(
-        _mm256_set1_epi32(u as i32),
-        _mm256_setr_epi32(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7]),
-    );
-    let inf = _mm256_set1_ps(f32::INFINITY);
-    // SAFETY: eight weights of pixel u; the neighbours lie in both slices (the
-    // caller's bound).
-    let (ws, d, st) = unsafe {
-        (
-            _mm256_loadu_ps(graph.weights[u].as_ptr()),
-            _mm256_i32gather_ps::<4>(dist.as_ptr(), idx),
-            _mm256_i32gather_epi32::<4>(stamp.as_ptr() as *const i32, idx),
-        )
-    };
-    // An edge: weight not NO_EDGE (NaN too, as `!=` has it).
-    let edge = _mm256_cmp_ps::<_CMP_NEQ_UQ>(ws, inf);
-    // Beyond τ and finite (false for NaN, as the comparisons have it).
-    let beyond = _mm256_and_ps(
-        _mm256_cmp_ps::<_CMP_GT_OQ>(d, _mm256_set1_ps(tau)),
-        _mm256_cmp_ps::<_CMP_NEQ_OQ>(d, inf),
-    );
-    let stamped = _mm256_castsi256_ps(_mm256_cmpeq_epi32(st, _mm256_set1_epi32(pass as i32)));
-    let open = _mm256_andnot_ps(stamped, _mm256_and_ps(edge, beyond));
-    (
-        _mm256_movemask_ps(edge) as u32,
-        _mm256_movemask_ps(open) as u32,
-    )
 }
 
 /// Pixel area in m² of a pixel at depth z: (z / fx)(z / fy).
@@ -391,50 +315,7 @@ pub fn walk_within(
 }
 
 /// Finds the isolated regions of `{x : d(x) > τ}` and their farthest points.
-#[allow(clippy::too_many_arguments)]
 pub fn find_extremities(
-    config: &LandmarkConfig,
-    fg: &Foreground,
-    graph: &Graph,
-    map: &GeodesicMap,
-    tau: f32,
-    inv_f: (f32, f32),
-    split: bool,
-    scratch: &mut ComponentScratch,
-    out: &mut Extremities,
-) {
-    #[cfg(target_arch = "x86_64")]
-    if !scratch.plain && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2 (checked just above).
-        unsafe { find_extremities_avx2(config, fg, graph, map, tau, inv_f, split, scratch, out) };
-        return;
-    }
-    extremities_impl::<false>(config, fg, graph, map, tau, inv_f, split, scratch, out);
-}
-
-/// [`find_extremities`] compiled for AVX2, its flood's steps inlined.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn find_extremities_avx2(
-    config: &LandmarkConfig,
-    fg: &Foreground,
-    graph: &Graph,
-    map: &GeodesicMap,
-    tau: f32,
-    inv_f: (f32, f32),
-    split: bool,
-    scratch: &mut ComponentScratch,
-    out: &mut Extremities,
-) {
-    extremities_impl::<true>(config, fg, graph, map, tau, inv_f, split, scratch, out);
-}
-
-/// [`find_extremities`]; with `FAST` (only under AVX2) the flood's steps gather
-/// the neighbours eight at a time.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn extremities_impl<const FAST: bool>(
     config: &LandmarkConfig,
     fg: &Foreground,
     graph: &Graph,
@@ -447,11 +328,6 @@ fn extremities_impl<const FAST: bool>(
 ) {
     out.len = 0;
     out.tau = tau;
-    // Nodes whose eight neighbours all lie in the frame.
-    let (lo, hi) = (
-        graph.width + 1,
-        (graph.width * graph.height).saturating_sub(graph.width + 1),
-    );
     let pass = scratch.next_pass();
     scratch.call = scratch.call.wrapping_add(1).max(1);
     scratch.regions.clear();
@@ -475,37 +351,26 @@ fn extremities_impl<const FAST: bool>(
             scratch.members.push(u);
             area += pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
             let du = map.dist[ui];
+            let ws = &graph.weights[ui];
             if du > far_d || (du == far_d && u < far) {
                 far_d = du;
                 far = u;
             }
-            #[cfg(target_arch = "x86_64")]
-            let (edges, open) = if FAST && ui >= lo && ui < hi {
-                // SAFETY: FAST only under AVX2 (find_extremities_avx2); `ui` lies a
-                // row and a pixel inside the frame (checked just above), so its
-                // eight neighbours are in it.
-                unsafe { flood_step_avx2(graph, &map.dist, &scratch.stamp, pass, tau, ui) }
-            } else {
-                flood_step(graph, &map.dist, &scratch.stamp, pass, tau, ui)
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let (edges, open) = {
-                let _ = (lo, hi);
-                flood_step(graph, &map.dist, &scratch.stamp, pass, tau, ui)
-            };
             if (du > ifar_d || (du == ifar_d && u < ifar))
-                && edges.count_ones() as usize >= config.tip_min_edges
+                && ws.iter().filter(|&&w| w != NO_EDGE).count() >= config.tip_min_edges
             {
                 ifar_d = du;
                 ifar = u;
             }
-            let mut open = open;
-            while open != 0 {
-                let k = open.trailing_zeros() as usize;
-                open &= open - 1;
+            for k in 0..8 {
+                if ws[k] == NO_EDGE {
+                    continue;
+                }
                 let v = graph.neighbour(ui, k);
-                scratch.stamp[v] = pass;
-                scratch.stack.push(v as u32);
+                if scratch.stamp[v] != pass && map.dist[v] > tau && map.dist[v].is_finite() {
+                    scratch.stamp[v] = pass;
+                    scratch.stack.push(v as u32);
+                }
             }
         }
         if area < config.min_area_m2 || far_d - tau < config.min_extent_m {
@@ -1351,66 +1216,6 @@ mod tests {
                 std::iter::once(m.n).chain(m.sum).chain(m.prod).map(f64::to_bits)
             }).collect::<Vec<_>>();
             proptest::prop_assert_eq!(bits(&fast), bits(&plain));
-        }
-
-        /// The flood with the neighbours gathered eight at a time finds what the
-        /// plain one does: the same extremities (tips, areas, regions, bit for bit)
-        /// and the same region pixels, with and without peak splitting, on blobs
-        /// with depth steps (missing edges), holes and unreached parts.
-        #[test]
-        fn fast_flood_matches_the_plain_one(w in 8usize..90, h in 8usize..60,
-                                            seed in proptest::prelude::any::<u64>(),
-                                            frac in 0.05f32..0.9, split in proptest::prelude::any::<bool>()) {
-            let mut s = seed | 1;
-            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
-            let f = 120.0f32;
-            let mut fg = Foreground::new(w, h);
-            let (cw, ch) = (3 + (rnd() % 8) as usize, 3 + (rnd() % 8) as usize);
-            for y in 1..h - 1 {
-                for x in 1..w - 1 {
-                    let r = rnd();
-                    if r % 9 == 0 || ((x / cw + y / ch) % 5 == 0 && r % 3 != 0) {
-                        continue;
-                    }
-                    let z = 2.0 + [0.0f32, 0.02, 0.3][((x / cw) * 7 + y / ch) % 3]
-                        + (r >> 40) as f32 / (1u64 << 24) as f32 * 0.01;
-                    let i = y * w + x;
-                    fg.depth_m[i] = z;
-                    fg.points[i] = [(x as f32 - w as f32 / 2.0) * z / f,
-                                    (y as f32 - h as f32 / 2.0) * z / f, z];
-                    fg.count += 1;
-                }
-            }
-            fg.roi = Roi { x0: 0, y0: 0, x1: w, y1: h };
-            let mut g = Graph::new(w, h);
-            build_graph(&GraphConfig::default(), &fg, 1.0 / f, &mut g);
-            let fgs: Vec<usize> = (0..w * h).filter(|&i| fg.depth_m[i] > 0.0).collect();
-            proptest::prop_assume!(!fgs.is_empty());
-            let src = fgs[(rnd() % fgs.len() as u64) as usize];
-            let mut heap = RadixHeap::new(w * h);
-            let mut map = GeodesicMap::new(w * h);
-            geodesic_grid(&g, src, &mut heap, &mut map);
-            let tau = map.max_dist() * frac;
-            let config = LandmarkConfig {
-                split_prominence_m: 0.02,
-                min_area_m2: 0.0,
-                min_extent_m: 0.0,
-                ..LandmarkConfig::default()
-            };
-            let inv = 1.0 / f;
-            let run = |plain: bool| {
-                let mut scratch = ComponentScratch::new(w * h);
-                scratch.plain = plain;
-                let mut out = Extremities::default();
-                // Twice: the second pass's stamps follow the first's.
-                for t in [tau * 1.1, tau] {
-                    find_extremities(&config, &fg, &g, &map, t, (inv, inv), split,
-                                     &mut scratch, &mut out);
-                }
-                (format!("{:?}", out.as_slice()), scratch.regions.to_vec())
-            };
-            let (a, b) = (run(false), run(true));
-            proptest::prop_assert_eq!(a, b);
         }
     }
 

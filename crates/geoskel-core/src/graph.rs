@@ -114,6 +114,10 @@ pub struct Graph {
     pub offsets: [isize; 8],
     /// Edge weights per pixel and neighbour, metres; [`NO_EDGE`] where none.
     pub weights: Vec<[f32; 8]>,
+    /// Per pixel, bit `k` set where it has its edge `k` (`weights` not
+    /// [`NO_EDGE`]): what the floods over the graph read, a byte a pixel instead
+    /// of 32 (see [`Graph::mask`]).
+    mask: Vec<u8>,
     /// Region whose weights are valid (the foreground's region of interest).
     pub roi: Roi,
     /// Number of directed edges (twice the undirected ones), bridges not counted.
@@ -169,6 +173,7 @@ impl Graph {
             height,
             offsets,
             weights: vec![[NO_EDGE; 8]; width * height],
+            mask: vec![0; width * height],
             roi: Roi::default(),
             edges: 0,
             bridge_head: vec![NO_BRIDGE; width * height],
@@ -274,6 +279,24 @@ impl Graph {
         self.bridges.clear();
     }
 
+    /// The edges pixel `i` has, bit `k` for its edge to neighbour `k`, as its
+    /// weights tell ([`edge_mask`]); like them, valid for the graph's foreground
+    /// pixels only.
+    #[inline(always)]
+    pub fn mask(&self, i: usize) -> u8 {
+        self.mask[i]
+    }
+
+    /// Brings [`Graph::mask`] in line with `weights` over `roi` (for weights
+    /// written by hand, as tests do).
+    pub fn sync_mask(&mut self, roi: Roi) {
+        for y in roi.y0..roi.y1 {
+            for i in y * self.width + roi.x0..y * self.width + roi.x1 {
+                self.mask[i] = edge_mask(&self.weights[i]);
+            }
+        }
+    }
+
     /// The `k`-th neighbour of pixel `i` (caller guarantees it is inside the image).
     #[inline]
     pub fn neighbour(&self, i: usize, k: usize) -> usize {
@@ -296,6 +319,8 @@ impl Graph {
         }
         self.weights[i][k] = NO_EDGE;
         self.weights[j][7 - k] = NO_EDGE;
+        self.mask[i] &= !(1 << k);
+        self.mask[j] &= !(1 << (7 - k));
     }
 }
 
@@ -435,6 +460,7 @@ fn build_graph_impl<const AVX2: bool>(
     let (x0, x1) = (roi.x0, roi.x1);
     let rows = &mut *graph.rows;
     let weights = &mut graph.weights;
+    let mask = &mut graph.mask;
     // Row y's columns x0 − 1 + lo .. x0 − 1 + hi, at indices lo .. hi: only those
     // the row's edges and those of the row above read (the rest of the region's
     // width is never read, and keeps what earlier rows left).
@@ -554,6 +580,11 @@ fn build_graph_impl<const AVX2: bool>(
                     // checked the processor (`build_graph_avx2`); the slices hold
                     // 8 values each and `row[j..]` at least 8 pixels (j + 8 <= b).
                     unsafe { transpose8(src, &mut row[j..j + 8]) };
+                    let at = y * w + x0 + j;
+                    for (m, ws) in mask[at..at + 8].iter_mut().zip(&row[j..j + 8]) {
+                        // SAFETY: as above (AVX2 checked by the caller).
+                        *m = unsafe { edge_mask_avx2(ws) };
+                    }
                     from += 8;
                 }
             }
@@ -574,6 +605,7 @@ fn build_graph_impl<const AVX2: bool>(
                     fdr[j + 1],
                 ];
                 weights[y * w + x0 + j] = wts;
+                mask[y * w + x0 + j] = edge_mask(&wts);
             }
         }
         // This row's downward edges become the next row's upward ones: clear the
@@ -592,6 +624,30 @@ fn build_graph_impl<const AVX2: bool>(
     }
     graph.edges = 2 * fwd_edges;
     graph.weight_range = (f32::from_bits(lo), f32::from_bits(hi));
+}
+
+/// Bit `k` set where `ws[k]` is an edge (not [`NO_EDGE`]).
+#[inline(always)]
+pub fn edge_mask(ws: &[f32; 8]) -> u8 {
+    ws.iter()
+        .enumerate()
+        .fold(0, |m, (k, &w)| m | (((w != NO_EDGE) as u8) << k))
+}
+
+/// [`edge_mask`] in one comparison (AVX2).
+///
+/// # Safety
+/// The processor has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn edge_mask_avx2(ws: &[f32; 8]) -> u8 {
+    use std::arch::x86_64::*;
+    // SAFETY: `ws` holds 8 values; AVX2 (the caller's contract). NEQ_UQ is `!=`.
+    unsafe {
+        let v = _mm256_loadu_ps(ws.as_ptr());
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(v, _mm256_set1_ps(NO_EDGE))) as u8
+    }
 }
 
 /// [`build_graph`] written plainly, pixel by pixel and neighbour by neighbour: the
@@ -627,6 +683,7 @@ pub fn build_graph_reference(config: &GraphConfig, fg: &Foreground, inv_f: f32, 
                 }
             }
             graph.weights[i] = ws;
+            graph.mask[i] = edge_mask(&ws);
         }
     }
     graph.edges = edges;
@@ -679,6 +736,9 @@ mod tests {
                     if fg.is_fg(i) {
                         let (a, b) = (r.weights[i].map(f32::to_bits), g.weights[i].map(f32::to_bits));
                         prop_assert_eq!(a, b, "pixel {}", i);
+                        // The edge masks of both agree with the weights.
+                        prop_assert_eq!(r.mask(i), edge_mask(&r.weights[i]), "pixel {}", i);
+                        prop_assert_eq!(g.mask(i), edge_mask(&g.weights[i]), "pixel {}", i);
                     }
                 }
             }

@@ -17,7 +17,7 @@
 //! joined in later rounds.
 
 use crate::geodesic::GeodesicMap;
-use crate::graph::{Graph, GraphConfig, NO_BRIDGE, NO_EDGE};
+use crate::graph::{Graph, GraphConfig, NO_BRIDGE};
 use crate::moments::{self, Moments};
 use crate::preprocess::{Foreground, Roi};
 
@@ -49,7 +49,9 @@ pub struct Islands {
     /// (1 / fx, 1 / fy) of the call.
     inv_f: (f32, f32),
     /// Each island pixel's nearest target by the plain scan of every target within
-    /// reach ([`Search::nearest_scan`]) instead of the pruned search; for tests.
+    /// reach ([`Search::nearest_scan`]) instead of the pruned search, the targets
+    /// by testing every pixel of the window in one, and the scan for islands to
+    /// its end; for tests.
     pub(crate) plain: bool,
 }
 
@@ -211,11 +213,11 @@ impl Islands {
                         bbox.x1 = bbox.x1.max(px + 1);
                         bbox.y0 = bbox.y0.min(py);
                         bbox.y1 = bbox.y1.max(py + 1);
-                        let ws = &graph.weights[p];
-                        let mut open = false;
-                        for (k, &wk) in ws.iter().enumerate() {
-                            if wk == NO_EDGE {
-                                open = true;
+                        let edges = graph.mask(p);
+                        let open = edges != 0xFF;
+                        let bits = edges;
+                        for k in 0..8 {
+                            if bits & (1 << k) == 0 {
                                 continue;
                             }
                             let q = graph.neighbour(p, k);
@@ -298,24 +300,45 @@ impl Islands {
         let w = fg.width;
         self.targets.clear();
         self.rows_held.clear();
+        let target = |q: usize| {
+            let open = graph.mask(q) != 0xFF;
+            open && only.is_none_or(|(k, hs)| {
+                hs.iter().enumerate().all(|(j, h)| match h {
+                    Some(h) => (h[q] != 0) == (j == k),
+                    None => true,
+                })
+            })
+        };
         for y in window.y0..window.y1 {
             let start = self.targets.len();
             self.row_start[y] = start as u32;
-            for q in y * w + window.x0..y * w + window.x1 {
-                // (Branch-free: most pixels are reached with all their edges.)
-                let open = graph.weights[q]
-                    .iter()
-                    .fold(false, |o, &v| o | (v == NO_EDGE));
-                if open & fg.is_fg(q) & map.dist[q].is_finite()
-                    && only.is_none_or(|(k, hs)| {
-                        hs.iter().enumerate().all(|(j, h)| match h {
-                            Some(h) => (h[q] != 0) == (j == k),
-                            None => true,
-                        })
-                    })
-                {
-                    self.targets.push(q as u32);
+            // The reached foreground pixels first, eight at a time (their depths
+            // and distances only), then the edges of those alone.
+            // (The plain path: every pixel's test in one, as the reference.)
+            let (a, b) = (y * w + window.x0, y * w + window.x1);
+            if self.plain {
+                for q in a..b {
+                    if fg.is_fg(q) && map.dist[q].is_finite() && target(q) {
+                        self.targets.push(q as u32);
+                    }
                 }
+                if self.targets.len() > start {
+                    self.rows_held.push(y as u32);
+                }
+                continue;
+            }
+            let (z, d) = (&fg.depth_m[a..b], &map.dist[a..b]);
+            let mut q = a;
+            for (z, d) in z.chunks(8).zip(d.chunks(8)) {
+                let mut m = reached_mask(z, d);
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    if target(q + k) {
+                        self.targets.push((q + k) as u32);
+                    }
+                }
+                q += z.len();
             }
             if self.targets.len() > start {
                 self.rows_held.push(y as u32);
@@ -433,6 +456,26 @@ impl Islands {
             }
         }
         n
+    }
+}
+
+/// Bit `i` set where pixel `i` of up to eight is foreground (`z > 0`) and reached
+/// (`d` finite).
+#[inline(always)]
+fn reached_mask(z: &[f32], d: &[f32]) -> u32 {
+    let bit = |i: usize, (&z, &d): (&f32, &f32)| (((z > 0.0) & d.is_finite()) as u32) << i;
+    match (<&[f32; 8]>::try_from(z), <&[f32; 8]>::try_from(d)) {
+        // (Whole chunks of a known length: one vector loop.)
+        (Ok(z), Ok(d)) => z
+            .iter()
+            .zip(d)
+            .enumerate()
+            .fold(0, |m, (i, p)| m | bit(i, p)),
+        _ => z
+            .iter()
+            .zip(d)
+            .enumerate()
+            .fold(0, |m, (i, p)| m | bit(i, p)),
     }
 }
 
@@ -1039,7 +1082,7 @@ mod tests {
             let mut out = Vec::new();
             for plain in [true, false] {
                 let (fg, mut g, inv) = scene(&depth, w, h);
-                let Some(src) = (0..w * h).find(|&i| fg.is_fg(i) && !g.weights[i].contains(&NO_EDGE)) else {
+                let Some(src) = (0..w * h).find(|&i| fg.is_fg(i) && !g.weights[i].contains(&crate::graph::NO_EDGE)) else {
                     return Ok(());
                 };
                 let mut map = GeodesicMap::new(w * h);

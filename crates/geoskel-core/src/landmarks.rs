@@ -2,7 +2,7 @@
 //! isolated regions beyond τ, their labels, and the secondary landmarks.
 
 use crate::geodesic::GeodesicMap;
-use crate::graph::{Graph, NO_EDGE};
+use crate::graph::Graph;
 use crate::moments::Moments;
 use crate::preprocess::{Foreground, Roi};
 
@@ -351,19 +351,21 @@ pub fn find_extremities(
             scratch.members.push(u);
             area += pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
             let du = map.dist[ui];
-            let ws = &graph.weights[ui];
+            // (The edges' mask, not their weights: a byte a pixel.)
+            let edges = graph.mask(ui);
             if du > far_d || (du == far_d && u < far) {
                 far_d = du;
                 far = u;
             }
             if (du > ifar_d || (du == ifar_d && u < ifar))
-                && ws.iter().filter(|&&w| w != NO_EDGE).count() >= config.tip_min_edges
+                && edges.count_ones() as usize >= config.tip_min_edges
             {
                 ifar_d = du;
                 ifar = u;
             }
+            let bits = edges;
             for k in 0..8 {
-                if ws[k] == NO_EDGE {
+                if bits & (1 << k) == 0 {
                     continue;
                 }
                 let v = graph.neighbour(ui, k);
@@ -539,9 +541,9 @@ fn split_peaks(
         scratch.uf[ui] = u;
         scratch.peak[ui] = u;
         scratch.carea[ui] = pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
-        let ws = graph.weights[ui];
-        for (k, &w) in ws.iter().enumerate() {
-            if w == NO_EDGE {
+        let bits = graph.mask(ui);
+        for k in 0..8 {
+            if bits & (1 << k) == 0 {
                 continue;
             }
             let v = graph.neighbour(ui, k) as u32;

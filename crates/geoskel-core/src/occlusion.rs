@@ -13,7 +13,7 @@
 
 use crate::flow::{Flow, FlowConfig};
 use crate::geodesic::GeodesicMap;
-use crate::graph::{Graph, NO_EDGE};
+use crate::graph::Graph;
 use crate::moments;
 use crate::preprocess::{Foreground, Roi};
 use crate::tracker::Intensity;
@@ -511,9 +511,9 @@ impl SegmentMaps {
             while let Some(p) = self.stack.pop() {
                 let p = p as usize;
                 bounds.add_xy(cols.xy(p));
-                let ws = &graph.weights[p];
-                for (k, &wt) in ws.iter().enumerate() {
-                    if wt == NO_EDGE {
+                let bits = graph.mask(p);
+                for k in 0..8 {
+                    if bits & (1 << k) == 0 {
                         continue;
                     }
                     let q = graph.neighbour(p, k);
@@ -724,8 +724,10 @@ impl SegmentMaps {
                 if v == 0 || v <= keep {
                     continue;
                 }
+                // (The mask as it was: a cut clears only this edge's bit of i.)
+                let bits = graph.mask(i);
                 for k in 0..8 {
-                    if graph.weights[i][k] == NO_EDGE {
+                    if bits & (1 << k) == 0 {
                         continue;
                     }
                     let j = graph.neighbour(i, k);
@@ -834,8 +836,9 @@ impl SegmentMaps {
             let p = self.stack[s] as usize;
             s += 1;
             best = best.min(geo.dist[p]);
+            let bits = graph.mask(p);
             for k in 0..8 {
-                if graph.weights[p][k] == NO_EDGE {
+                if bits & (1 << k) == 0 {
                     continue;
                 }
                 let q = graph.neighbour(p, k);
@@ -955,8 +958,9 @@ impl SegmentMaps {
         while s < self.stack.len() {
             let p = self.stack[s] as usize;
             s += 1;
+            let bits = graph.mask(p);
             for k in 0..8 {
-                if graph.weights[p][k] == NO_EDGE {
+                if bits & (1 << k) == 0 {
                     continue;
                 }
                 let q = graph.neighbour(p, k);
@@ -1605,11 +1609,21 @@ mod tests {
         assert!(cut > 0);
         // Beside the strip's lower part every edge to the body is gone...
         for y in 8..18 {
-            assert_eq!(g.weights[y * w + 12][3], NO_EDGE, "row {y}");
-            assert_eq!(g.weights[y * w + 11][4], NO_EDGE, "row {y}");
+            assert_eq!(g.weights[y * w + 12][3], crate::graph::NO_EDGE, "row {y}");
+            assert_eq!(g.weights[y * w + 11][4], crate::graph::NO_EDGE, "row {y}");
         }
         // ... near the root (values within 10 cm) they stay.
-        assert_ne!(g.weights[2 * w + 12][3], NO_EDGE);
+        assert_ne!(g.weights[2 * w + 12][3], crate::graph::NO_EDGE);
+        // The floods' edge masks lose the cut edges too.
+        for i in 0..n {
+            if fg.is_fg(i) {
+                assert_eq!(
+                    g.mask(i),
+                    crate::graph::edge_mask(&g.weights[i]),
+                    "pixel {i}"
+                );
+            }
+        }
         crate::geodesic::geodesic_grid(&g, centre, &mut heap, &mut geo);
         let after = geo.dist[tip];
         assert!(after.is_finite(), "the limb must stay joined at its root");

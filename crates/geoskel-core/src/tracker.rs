@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::fit::FitConfig;
 use crate::flow::FlowPyramid;
 use crate::geodesic::{geodesic_fast, geodesic_update_fast, BucketQueue, GeodesicMap, RadixHeap};
-use crate::graph::{build_graph, Graph, GraphConfig, NO_EDGE};
+use crate::graph::{build_graph, Graph, GraphConfig};
 use crate::ik::{IkConfig, IkSolver};
 use crate::landmarks::{
     assign_labels, find_extremities, section_centroid, split_found, walk_to, within_reach,
@@ -924,7 +924,7 @@ impl Tracker {
                 };
                 for x in x0..x1 {
                     let i = y * fg.width + x;
-                    if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
+                    if !fg.is_fg(i) || self.graph.mask(i) != 0xFF {
                         continue;
                     }
                     if exclude != [false; 4] && self.maps.covers(exclude, i) {
@@ -2336,7 +2336,7 @@ mod tests {
             for y in roi.y0..roi.y1 {
                 for x in roi.x0..roi.x1 {
                     let i = y * fg.width + x;
-                    if !fg.is_fg(i) || self.graph.weights[i].contains(&NO_EDGE) {
+                    if !fg.is_fg(i) || self.graph.mask(i) != 0xFF {
                         continue;
                     }
                     if exclude != [false; 4] && self.maps.covers(exclude, i) {
@@ -2404,7 +2404,7 @@ mod tests {
                 if let Some(e) = t.ext.as_slice().first().copied() {
                     if t.comps.region(&e, &t.graph, &t.map).is_some() {
                         let u = e.node as usize;
-                        let kk = (0..8).find(|&kk| t.graph.weights[u][kk] != NO_EDGE);
+                        let kk = (0..8).find(|&kk| t.graph.weights[u][kk] != crate::graph::NO_EDGE);
                         if let Some(kk) = kk {
                             t.graph.cut(u, kk);
                             assert!(t.comps.region(&e, &t.graph, &t.map).is_none());

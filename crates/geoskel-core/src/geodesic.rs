@@ -185,6 +185,9 @@ pub struct BucketQueue {
     inv_width: f32,
     cur: usize,
     len: usize,
+    /// Ring slots one by one even where they could be found eight at a time
+    /// ([`BucketQueue::slots_fit`]); for tests.
+    pub(crate) narrow: bool,
 }
 
 /// A node's entry in [`BucketQueue`]: the next and previous node of its bucket and
@@ -219,6 +222,7 @@ impl BucketQueue {
             inv_width: 1.0,
             cur: 0,
             len: 0,
+            narrow: false,
         }
     }
 
@@ -298,8 +302,20 @@ impl BucketQueue {
     /// `node` must be below the queue's capacity, and every node queued too.
     #[inline(always)]
     unsafe fn push_or_decrease_unchecked(&mut self, node: u32, d: f32) {
-        let n = node as usize;
         let s = self.bucket(d) & (self.ring - 1);
+        // SAFETY: the caller's contract; s is masked into the ring.
+        unsafe { self.push_to_slot_unchecked(node, s) }
+    }
+
+    /// [`BucketQueue::push_or_decrease_unchecked`] with the ring slot of its
+    /// distance found already (`bucket(d) & (ring − 1)`).
+    ///
+    /// # Safety
+    /// `node` must be below the queue's capacity, and every node queued too; `s`
+    /// below the ring's length.
+    #[inline(always)]
+    unsafe fn push_to_slot_unchecked(&mut self, node: u32, s: usize) {
+        let n = node as usize;
         // SAFETY (all accesses): n and every queued node are below the capacity
         // (the caller's contract), s is masked into the ring, and the ring fits in
         // `heads` (`reset`).
@@ -402,6 +418,28 @@ unsafe fn dijkstra_buckets_avx2(
     queue: &mut BucketQueue,
     map: &mut GeodesicMap,
 ) {
+    // The eight ring slots in lanes where 32-bit buckets are exact (always, on
+    // images of up to half a billion pixels), else one by one.
+    // SAFETY: AVX2 (this function's feature, the caller's check).
+    unsafe {
+        if queue.slots_fit(graph.weight_range.1) {
+            dijkstra_buckets_avx2_impl::<true>(graph, source, queue, map)
+        } else {
+            dijkstra_buckets_avx2_impl::<false>(graph, source, queue, map)
+        }
+    }
+}
+
+/// [`dijkstra_buckets_avx2`], the ring slots of the improved neighbours found in
+/// lanes (`WIDE`) or one by one.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dijkstra_buckets_avx2_impl<const WIDE: bool>(
+    graph: &Graph,
+    source: usize,
+    queue: &mut BucketQueue,
+    map: &mut GeodesicMap,
+) {
     let w = graph.width;
     let n = graph.width * graph.height;
     assert!(map.dist.len() >= n && map.parent.len() >= n && queue.links.len() >= n);
@@ -414,16 +452,30 @@ unsafe fn dijkstra_buckets_avx2(
         // SAFETY: ui is inside the image's inner rows (checked just above), and
         // `dist` holds n values (asserted before the run).
         let (mut m, nd) = unsafe { improved8(graph, &map.dist, ui, du) };
+        if m == 0 {
+            return;
+        }
+        // SAFETY: AVX2 (this function's feature); with WIDE every distance fits.
+        let slots = if WIDE {
+            unsafe { queue.slots8(&nd) }
+        } else {
+            [0; 8]
+        };
         while m != 0 {
             let k = m.trailing_zeros() as usize;
             m &= m - 1;
             let v = (ui as isize + graph.offsets[k]) as usize;
             // SAFETY: v is a neighbour of ui, inside 0..n (checked above), and
-            // `dist`, `parent` and the queue hold n entries (asserted).
+            // `dist`, `parent` and the queue hold n entries (asserted); the slots
+            // are masked into the ring.
             unsafe {
                 *map.dist.get_unchecked_mut(v) = nd[k];
                 *map.parent.get_unchecked_mut(v) = u;
-                queue.push_or_decrease_unchecked(v as u32, nd[k]);
+                if WIDE {
+                    queue.push_to_slot_unchecked(v as u32, slots[k] as usize);
+                } else {
+                    queue.push_or_decrease_unchecked(v as u32, nd[k]);
+                }
             }
         }
     });
@@ -444,24 +496,66 @@ unsafe fn improved8(graph: &Graph, dist: &[f32], ui: usize, du: f32) -> (u32, [f
     use std::arch::x86_64::*;
     let w = graph.width;
     let ws = &graph.weights[ui];
-    // SAFETY: every neighbour index ui ± w ± 1 lies in 0..n (the caller's contract).
+    // SAFETY: every index read, ui − w − 1 ..= ui + w + 1 (the 4-wide loads read
+    // one past the row above and this row, one before the row below, all within
+    // that range), lies in 0..n (the caller's contract).
     unsafe {
         let nd = _mm256_add_ps(_mm256_set1_ps(du), _mm256_loadu_ps(ws.as_ptr()));
         let d = dist.as_ptr().add(ui);
-        let dv = _mm256_setr_ps(
-            *d.sub(w + 1),
-            *d.sub(w),
-            *d.sub(w - 1),
-            *d.sub(1),
-            *d.add(1),
-            *d.add(w - 1),
-            *d.add(w),
-            *d.add(w + 1),
-        );
+        // The row above (ui − w − 1 ..), this row (ui − 1 ..) and the row below
+        // (ui + w − 2 ..) as three 4-wide loads, then [a0 a1 a2 m0 | m2 b0 b1 b2]:
+        // the neighbours in direction order.
+        let a = _mm_loadu_ps(d.sub(w + 1));
+        let m = _mm_loadu_ps(d.sub(1));
+        let b = _mm_loadu_ps(d.add(w - 2));
+        let lo = _mm_blend_ps::<0b1000>(a, _mm_permute_ps::<0b00_00_00_00>(m));
+        let hi = _mm_blend_ps::<0b0001>(b, _mm_permute_ps::<0b10_10_10_10>(m));
+        let dv = _mm256_set_m128(hi, lo);
         let mut out = [0.0f32; 8];
         _mm256_storeu_ps(out.as_mut_ptr(), nd);
         let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(nd, dv)) as u32;
         (m, out)
+    }
+}
+
+impl BucketQueue {
+    /// The ring slots of eight distances at once (AVX2): [`BucketQueue::bucket`]
+    /// masked into the ring (the same product, truncation, floor at the current
+    /// bucket and mask), for distances under 2³¹ bucket widths, where the 32-bit
+    /// truncation is `bucket`'s (see [`BucketQueue::slots_fit`]).
+    ///
+    /// # Safety
+    /// The processor has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn slots8(&self, d: &[f32; 8]) -> [u32; 8] {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 (the caller's contract); `d` and `out` hold 8 values.
+        unsafe {
+            let t = _mm256_cvttps_epi32(_mm256_mul_ps(
+                _mm256_loadu_ps(d.as_ptr()),
+                _mm256_set1_ps(self.inv_width),
+            ));
+            let b = _mm256_max_epi32(t, _mm256_set1_epi32(self.cur as i32));
+            let s = _mm256_and_si256(b, _mm256_set1_epi32((self.ring - 1) as i32));
+            let mut out = [0u32; 8];
+            _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, s);
+            out
+        }
+    }
+
+    /// Whether every distance a run from one source on a graph of at most this
+    /// queue's capacity in nodes and edges up to `heaviest` can reach (a path
+    /// over every node at most), and so every bucket, lies below 2³¹ bucket
+    /// widths (after [`BucketQueue::reset`]): then [`BucketQueue::slots8`] is
+    /// exact. (A 640 × 480 image on the widest ring: under 1.3 · 10⁹.)
+    fn slots_fit(&self, heaviest: f32) -> bool {
+        if self.narrow {
+            return false;
+        }
+        let most = self.links.len() as f64 * heaviest as f64 * self.inv_width as f64;
+        most < (1u64 << 30) as f64
     }
 }
 
@@ -1616,7 +1710,9 @@ mod tests {
             } else {
                 geodesic_grid(&g, src, &mut heap, &mut plain);
             }
-            for _ in 0..2 {
+            // Twice (warm buffers), the ring slots in lanes and one by one.
+            for narrow in [false, false, true] {
+                q.narrow = narrow;
                 geodesic_fast(&g, src, &mut q, &mut heap, &mut got);
                 prop_assert_eq!(&got.parent[..], &plain.parent[..]);
                 prop_assert_eq!(got.reached(), plain.reached());

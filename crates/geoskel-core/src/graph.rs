@@ -287,16 +287,6 @@ impl Graph {
         self.mask[i]
     }
 
-    /// Brings [`Graph::mask`] in line with `weights` over `roi` (for weights
-    /// written by hand, as tests do).
-    pub fn sync_mask(&mut self, roi: Roi) {
-        for y in roi.y0..roi.y1 {
-            for i in y * self.width + roi.x0..y * self.width + roi.x1 {
-                self.mask[i] = edge_mask(&self.weights[i]);
-            }
-        }
-    }
-
     /// The `k`-th neighbour of pixel `i` (caller guarantees it is inside the image).
     #[inline]
     pub fn neighbour(&self, i: usize, k: usize) -> usize {

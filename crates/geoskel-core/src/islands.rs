@@ -215,9 +215,8 @@ impl Islands {
                         bbox.y1 = bbox.y1.max(py + 1);
                         let edges = graph.mask(p);
                         let open = edges != 0xFF;
-                        let bits = edges;
                         for k in 0..8 {
-                            if bits & (1 << k) == 0 {
+                            if edges & (1 << k) == 0 {
                                 continue;
                             }
                             let q = graph.neighbour(p, k);
@@ -322,23 +321,18 @@ impl Islands {
                         self.targets.push(q as u32);
                     }
                 }
-                if self.targets.len() > start {
-                    self.rows_held.push(y as u32);
-                }
-                continue;
-            }
-            let (z, d) = (&fg.depth_m[a..b], &map.dist[a..b]);
-            let mut q = a;
-            for (z, d) in z.chunks(8).zip(d.chunks(8)) {
-                let mut m = reached_mask(z, d);
-                while m != 0 {
-                    let k = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    if target(q + k) {
-                        self.targets.push((q + k) as u32);
+            } else {
+                let (z, d) = (&fg.depth_m[a..b], &map.dist[a..b]);
+                for (c, (z, d)) in z.chunks(8).zip(d.chunks(8)).enumerate() {
+                    let mut m = reached_mask(z, d);
+                    while m != 0 {
+                        let q = a + 8 * c + m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if target(q) {
+                            self.targets.push(q as u32);
+                        }
                     }
                 }
-                q += z.len();
             }
             if self.targets.len() > start {
                 self.rows_held.push(y as u32);

@@ -363,9 +363,8 @@ pub fn find_extremities(
                 ifar_d = du;
                 ifar = u;
             }
-            let bits = edges;
             for k in 0..8 {
-                if bits & (1 << k) == 0 {
+                if edges & (1 << k) == 0 {
                     continue;
                 }
                 let v = graph.neighbour(ui, k);

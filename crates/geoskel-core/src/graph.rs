@@ -385,17 +385,18 @@ unsafe fn build_graph_avx2(config: &GraphConfig, fg: &Foreground, inv_f: f32, gr
 
 /// The eight weights of pixels `x0 + j .. x0 + j + 8` of row `y` from the rows of
 /// direction weights (`rows[k][j + i]`: weight `k` of pixel `j + i`), as one 8×8
-/// transpose, into `out[0..8]`.
+/// transpose, into `out[0..8]`, and their edge masks ([`edge_mask`]) into
+/// `masks[0..8]`, from the transposed registers (not read back from `out`).
 ///
 /// # Safety
 /// The processor has AVX2; every `rows[k]` holds 8 values.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn transpose8(rows: [&[f32]; 8], out: &mut [[f32; 8]]) {
+unsafe fn transpose8(rows: [&[f32]; 8], out: &mut [[f32; 8]], masks: &mut [u8]) {
     use std::arch::x86_64::*;
-    assert!(out.len() >= 8 && rows.iter().all(|r| r.len() >= 8));
-    // SAFETY: every row holds 8 values and `out` 8 pixels (asserted).
+    assert!(out.len() >= 8 && masks.len() >= 8 && rows.iter().all(|r| r.len() >= 8));
+    // SAFETY: every row holds 8 values, `out` and `masks` 8 pixels (asserted).
     unsafe {
         let r: [__m256; 8] = std::array::from_fn(|k| _mm256_loadu_ps(rows[k].as_ptr()));
         let t0 = _mm256_unpacklo_ps(r[0], r[1]);
@@ -414,16 +415,79 @@ unsafe fn transpose8(rows: [&[f32]; 8], out: &mut [[f32; 8]]) {
         let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
         let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
         let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        let px = [
+            _mm256_permute2f128_ps::<0x20>(u0, u4),
+            _mm256_permute2f128_ps::<0x20>(u1, u5),
+            _mm256_permute2f128_ps::<0x20>(u2, u6),
+            _mm256_permute2f128_ps::<0x20>(u3, u7),
+            _mm256_permute2f128_ps::<0x31>(u0, u4),
+            _mm256_permute2f128_ps::<0x31>(u1, u5),
+            _mm256_permute2f128_ps::<0x31>(u2, u6),
+            _mm256_permute2f128_ps::<0x31>(u3, u7),
+        ];
         let o = out.as_mut_ptr() as *mut f32;
-        _mm256_storeu_ps(o, _mm256_permute2f128_ps::<0x20>(u0, u4));
-        _mm256_storeu_ps(o.add(8), _mm256_permute2f128_ps::<0x20>(u1, u5));
-        _mm256_storeu_ps(o.add(16), _mm256_permute2f128_ps::<0x20>(u2, u6));
-        _mm256_storeu_ps(o.add(24), _mm256_permute2f128_ps::<0x20>(u3, u7));
-        _mm256_storeu_ps(o.add(32), _mm256_permute2f128_ps::<0x31>(u0, u4));
-        _mm256_storeu_ps(o.add(40), _mm256_permute2f128_ps::<0x31>(u1, u5));
-        _mm256_storeu_ps(o.add(48), _mm256_permute2f128_ps::<0x31>(u2, u6));
-        _mm256_storeu_ps(o.add(56), _mm256_permute2f128_ps::<0x31>(u3, u7));
+        let none = _mm256_set1_ps(NO_EDGE);
+        for (i, v) in px.into_iter().enumerate() {
+            _mm256_storeu_ps(o.add(8 * i), v);
+            // NEQ_UQ is `!=`: edge_mask's test.
+            *masks.get_unchecked_mut(i) =
+                _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(v, none)) as u8;
+        }
     }
+}
+
+/// The first index of `z` holding a positive depth and one past the last, `None`
+/// where none does (NaN is not positive).
+#[inline]
+fn positive_span(z: &[f32]) -> Option<(usize, usize)> {
+    let a = z.iter().position(|&v| v > 0.0)?;
+    Some((a, z.iter().rposition(|&v| v > 0.0).map_or(a, |b| b) + 1))
+}
+
+/// [`positive_span`] eight depths at a time (one comparison and mask per eight,
+/// from each end).
+///
+/// # Safety
+/// The processor has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn positive_span_avx2(z: &[f32]) -> Option<(usize, usize)> {
+    use std::arch::x86_64::*;
+    let n = z.len();
+    let full = n - n % 8;
+    // SAFETY: every load reads z[i..i + 8] with i + 8 <= full <= n.
+    let positive = |i: usize| unsafe {
+        let v = _mm256_loadu_ps(z.as_ptr().add(i));
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(v, _mm256_setzero_ps())) as u32
+    };
+    let mut a = None;
+    let mut i = 0;
+    while i < full {
+        let m = positive(i);
+        if m != 0 {
+            a = Some(i + m.trailing_zeros() as usize);
+            break;
+        }
+        i += 8;
+    }
+    let a = match a {
+        Some(a) => a,
+        None => full + z[full..].iter().position(|&v| v > 0.0)?,
+    };
+    // From the end: the tail past the last full block, then blocks down to a's.
+    if let Some(b) = z[full.max(a)..].iter().rposition(|&v| v > 0.0) {
+        return Some((a, full.max(a) + b + 1));
+    }
+    let mut i = full;
+    while i > a {
+        i -= 8;
+        let m = positive(i);
+        if m != 0 {
+            return Some((a, i + 32 - m.leading_zeros() as usize));
+        }
+    }
+    Some((a, a + 1))
 }
 
 /// `AVX2`: compiled for AVX2 (the caller checked the processor), the weights
@@ -470,9 +534,13 @@ fn build_graph_impl<const AVX2: bool>(
     // region's box is several times the person's area: arms out, legs apart).
     let run_of = |y: usize| {
         let zc = &fg.depth_m[y * w + x0..y * w + x1];
-        zc.iter()
-            .position(|&z| z > 0.0)
-            .map(|a| (a, zc.iter().rposition(|&z| z > 0.0).map_or(a, |b| b) + 1))
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: compiled for AVX2 only when the caller checked the processor
+            // (`build_graph_avx2`).
+            return unsafe { positive_span_avx2(zc) };
+        }
+        positive_span(zc)
     };
     // What a row's own edges read of it: its run and the pixel right of it.
     let own = |run: Option<(usize, usize)>| run.map_or((0, 0), |(a, b)| (a + 1, b + 2));
@@ -566,15 +634,12 @@ fn build_graph_impl<const AVX2: bool>(
                         &fd[j + 1..j + 9],
                         &fdr[j + 1..j + 9],
                     ];
+                    let at = y * w + x0 + j;
                     // SAFETY: this code is compiled for AVX2 only when the caller
                     // checked the processor (`build_graph_avx2`); the slices hold
-                    // 8 values each and `row[j..]` at least 8 pixels (j + 8 <= b).
-                    unsafe { transpose8(src, &mut row[j..j + 8]) };
-                    let at = y * w + x0 + j;
-                    for (m, ws) in mask[at..at + 8].iter_mut().zip(&row[j..j + 8]) {
-                        // SAFETY: as above (AVX2 checked by the caller).
-                        *m = unsafe { edge_mask_avx2(ws) };
-                    }
+                    // 8 values each, `row[j..]` and `mask[at..]` at least 8 pixels
+                    // (j + 8 <= b).
+                    unsafe { transpose8(src, &mut row[j..j + 8], &mut mask[at..at + 8]) };
                     from += 8;
                 }
             }
@@ -622,22 +687,6 @@ pub fn edge_mask(ws: &[f32; 8]) -> u8 {
     ws.iter()
         .enumerate()
         .fold(0, |m, (k, &w)| m | (((w != NO_EDGE) as u8) << k))
-}
-
-/// [`edge_mask`] in one comparison (AVX2).
-///
-/// # Safety
-/// The processor has AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn edge_mask_avx2(ws: &[f32; 8]) -> u8 {
-    use std::arch::x86_64::*;
-    // SAFETY: `ws` holds 8 values; AVX2 (the caller's contract). NEQ_UQ is `!=`.
-    unsafe {
-        let v = _mm256_loadu_ps(ws.as_ptr());
-        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(v, _mm256_set1_ps(NO_EDGE))) as u8
-    }
 }
 
 /// [`build_graph`] written plainly, pixel by pixel and neighbour by neighbour: the
@@ -732,6 +781,22 @@ mod tests {
                     }
                 }
             }
+        }
+
+        /// The eight-at-a-time span of a row's positive depths equals the plain
+        /// one: rows of every length, positives (and NaNs) anywhere or nowhere.
+        #[test]
+        fn positive_span_fast_matches_plain(z in proptest::collection::vec(
+            prop_oneof![4 => Just(0.0f32), 1 => Just(f32::NAN), 1 => 0.1f32..5.0], 0..70)) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2 (just checked).
+                let fast = unsafe { positive_span_avx2(&z) };
+                prop_assert_eq!(fast, positive_span(&z));
+            }
+            let first = z.iter().position(|&v| v > 0.0);
+            let last = z.iter().rposition(|&v| v > 0.0);
+            prop_assert_eq!(positive_span(&z), first.zip(last).map(|(a, b)| (a, b + 1)));
         }
 
         /// The graph equals a brute-force reading of Eq. 1 over all pixel pairs.

@@ -592,23 +592,24 @@ fn build_graph_impl<const AVX2: bool>(
                     &r[1][off..off + n],
                     &r[2][off..off + n],
                 );
+                // With the count and range in the same loop (positive floats
+                // order as their bits; NO_EDGE is the largest).
+                let (mut count, mut l, mut h) = (0u32, lo, hi);
                 for j in 0..n {
                     let (zi, zj) = (az[j], bz[j]);
                     let d = [ax[j] - bx[j], ay[j] - by[j], zi - zj];
                     let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                     // `&`, not `&&`: no branches, so the loop vectorises.
                     let ok = (zi > 0.0) & (zj > 0.0) & (dist < config.delta_at(zi, zj, inv_f));
-                    out[j] = if ok { dist } else { NO_EDGE };
+                    let wt = if ok { dist } else { NO_EDGE };
+                    out[j] = wt;
+                    let bits = wt.to_bits();
+                    count += ok as u32;
+                    l = l.min(bits);
+                    h = h.max(if ok { bits } else { 0 });
                 }
-                // Count and range (positive floats order as their bits; NO_EDGE is
-                // the largest).
-                for &d in out.iter() {
-                    let bits = d.to_bits();
-                    let has = d != NO_EDGE;
-                    fwd_edges += has as usize;
-                    lo = lo.min(bits);
-                    hi = hi.max(if has { bits } else { 0 });
-                }
+                fwd_edges += count as usize;
+                (lo, hi) = (l, h);
             }
             // The run's first pixel has no edge to the left (the entry left of
             // the run is stale: set it, so that the block gather reads no edge).

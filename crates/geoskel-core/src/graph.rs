@@ -436,6 +436,44 @@ unsafe fn transpose8(rows: [&[f32]; 8], out: &mut [[f32; 8]], masks: &mut [u8]) 
     }
 }
 
+/// The x and y of `pts` into `xs` and `ys` (as long), eight points at a time: three
+/// 8-wide loads, two blends and a lane permutation each (copies, bit for bit).
+/// Returns how many points it copied (a multiple of eight; the rest are the
+/// caller's).
+///
+/// # Safety
+/// The processor has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn deinterleave_xy(pts: &[[f32; 3]], xs: &mut [f32], ys: &mut [f32]) -> usize {
+    use std::arch::x86_64::*;
+    let n = pts.len().min(xs.len()).min(ys.len()) / 8 * 8;
+    // Eight points are x0 y0 z0 x1 | y1 z1 x2 y2 (v0), z2 x3 y3 z3 | x4 y4 z4 x5
+    // (v1), y5 z5 x6 y6 | z6 x7 y7 z7 (v2): the x from v0 at 0, 3, 6, from v1 at
+    // 1, 4, 7 and from v2 at 2, 5 give x0 x3 x6 x1 x4 x7 x2 x5; the y likewise
+    // y5 y0 y3 y6 y1 y4 y7 y2.
+    // SAFETY: AVX2 (the caller's contract); the loads read pts[i..i + 8] (24
+    // floats) and the stores write xs[i..i + 8], ys[i..i + 8], with i + 8 <= n.
+    unsafe {
+        let xi = _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5);
+        let yi = _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6);
+        let mut i = 0;
+        while i < n {
+            let p = pts.as_ptr().add(i) as *const f32;
+            let v0 = _mm256_loadu_ps(p);
+            let v1 = _mm256_loadu_ps(p.add(8));
+            let v2 = _mm256_loadu_ps(p.add(16));
+            let x = _mm256_blend_ps::<0b0010_0100>(_mm256_blend_ps::<0b1001_0010>(v0, v1), v2);
+            let y = _mm256_blend_ps::<0b0100_1001>(_mm256_blend_ps::<0b0010_0100>(v0, v1), v2);
+            _mm256_storeu_ps(xs.as_mut_ptr().add(i), _mm256_permutevar8x32_ps(x, xi));
+            _mm256_storeu_ps(ys.as_mut_ptr().add(i), _mm256_permutevar8x32_ps(y, yi));
+            i += 8;
+        }
+    }
+    n
+}
+
 /// The first index of `z` holding a positive depth and one past the last, `None`
 /// where none does (NaN is not positive).
 #[inline]
@@ -523,11 +561,18 @@ fn build_graph_impl<const AVX2: bool>(
         let pts = &fg.points[at + lo..at + hi];
         let zs = &fg.depth_m[at + lo..at + hi];
         let [dx, dy, dz] = dst;
-        for (j, (p, &z)) in (lo..hi).zip(pts.iter().zip(zs)) {
-            // Non-foreground pixels get z = 0 (their points are stale).
+        // Non-foreground pixels get z = 0 (their points are stale).
+        dz[lo..hi].copy_from_slice(zs);
+        let mut from = 0;
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: compiled for AVX2 only when the caller checked the processor
+            // (`build_graph_avx2`).
+            from = unsafe { deinterleave_xy(pts, &mut dx[lo..hi], &mut dy[lo..hi]) };
+        }
+        for (j, p) in (lo + from..hi).zip(&pts[from..]) {
             dx[j] = p[0];
             dy[j] = p[1];
-            dz[j] = z;
         }
     };
     // Row y's run from its first to its last foreground pixel, `[a, b)` in j (the
@@ -798,6 +843,24 @@ mod tests {
             let first = z.iter().position(|&v| v > 0.0);
             let last = z.iter().rposition(|&v| v > 0.0);
             prop_assert_eq!(positive_span(&z), first.zip(last).map(|(a, b)| (a, b + 1)));
+        }
+
+        /// The eight-at-a-time copy of the points' x and y is the plain one, bit
+        /// for bit, on every length (the tail left to the caller).
+        #[test]
+        fn deinterleave_matches_plain(pts in proptest::collection::vec(
+            proptest::array::uniform3(any::<u32>().prop_map(f32::from_bits)), 0..40)) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let (mut xs, mut ys) = (vec![0.0f32; pts.len()], vec![0.0f32; pts.len()]);
+                // SAFETY: the processor has AVX2 (just checked).
+                let done = unsafe { deinterleave_xy(&pts, &mut xs, &mut ys) };
+                prop_assert_eq!(done, pts.len() / 8 * 8);
+                for (i, p) in pts[..done].iter().enumerate() {
+                    prop_assert_eq!(xs[i].to_bits(), p[0].to_bits());
+                    prop_assert_eq!(ys[i].to_bits(), p[1].to_bits());
+                }
+            }
         }
 
         /// The graph equals a brute-force reading of Eq. 1 over all pixel pairs.

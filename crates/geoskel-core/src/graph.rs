@@ -287,6 +287,12 @@ impl Graph {
         self.mask[i]
     }
 
+    /// Every pixel's edge mask ([`Graph::mask`]), for loops that read many.
+    #[inline]
+    pub(crate) fn masks(&self) -> &[u8] {
+        &self.mask
+    }
+
     /// The `k`-th neighbour of pixel `i` (caller guarantees it is inside the image).
     #[inline]
     pub fn neighbour(&self, i: usize, k: usize) -> usize {

@@ -210,7 +210,8 @@ impl Extremities {
 pub struct ComponentScratch {
     stamp: Vec<u32>,
     pass: u32,
-    stack: crate::buf::Buf<u32>,
+    /// The flood's stack (each pixel pushed at most once a pass: `n` entries).
+    stack: Vec<u32>,
     members: crate::buf::Buf<u32>,
     /// The pixels of the last call's regions, one after the other, and that call's
     /// number (never 0).
@@ -231,7 +232,7 @@ impl ComponentScratch {
         ComponentScratch {
             stamp: vec![0; n],
             pass: 0,
-            stack: crate::buf::Buf::with_capacity(n),
+            stack: vec![0; n],
             members: crate::buf::Buf::with_capacity(n),
             regions: crate::buf::Buf::with_capacity(n),
             call: 0,
@@ -336,23 +337,32 @@ pub fn find_extremities(
         if map.dist[s] <= tau || scratch.stamp[s] == pass {
             continue;
         }
-        scratch.stamp[s] = pass;
-        scratch.stack.clear();
+        // The flood over locals (the slices, the stack's top, the members' count):
+        // nothing it stores can be taken for the lengths it reads.
+        let (stamp, stack) = (&mut scratch.stamp[..], &mut scratch.stack[..]);
         scratch.members.clear();
-        scratch.stack.push(seed);
+        let members = scratch.members.spare_capacity_mut();
+        let (depth, dist, masks) = (&fg.depth_m[..], &map.dist[..], graph.masks());
+        let offsets = graph.offsets;
+        stamp[s] = pass;
+        stack[0] = seed;
+        let (mut top, mut count) = (1usize, 0usize);
         let mut area = 0.0f32;
         // The farthest point overall, and the farthest interior one (all eight edges
         // present): silhouette pixels carry the most noise, so the tip is taken among
         // interior pixels where the region has any.
         let (mut far, mut far_d) = (seed, f32::NEG_INFINITY);
         let (mut ifar, mut ifar_d) = (seed, f32::NEG_INFINITY);
-        while let Some(u) = scratch.stack.pop() {
+        while top > 0 {
+            top -= 1;
+            let u = stack[top];
             let ui = u as usize;
-            scratch.members.push(u);
-            area += pixel_area(fg.depth_m[ui], inv_f.0, inv_f.1);
-            let du = map.dist[ui];
+            members[count].write(u);
+            count += 1;
+            area += pixel_area(depth[ui], inv_f.0, inv_f.1);
+            let du = dist[ui];
             // (The edges' mask, not their weights: a byte a pixel.)
-            let edges = graph.mask(ui);
+            let edges = masks[ui];
             if du > far_d || (du == far_d && u < far) {
                 far_d = du;
                 far = u;
@@ -363,17 +373,31 @@ pub fn find_extremities(
                 ifar_d = du;
                 ifar = u;
             }
-            for k in 0..8 {
+            // (The eight directions written out: constant bits and offsets.)
+            let mut visit = |k: usize| {
                 if edges & (1 << k) == 0 {
-                    continue;
+                    return;
                 }
-                let v = graph.neighbour(ui, k);
-                if scratch.stamp[v] != pass && map.dist[v] > tau && map.dist[v].is_finite() {
-                    scratch.stamp[v] = pass;
-                    scratch.stack.push(v as u32);
+                let v = (ui as isize + offsets[k]) as usize;
+                if stamp[v] != pass && dist[v] > tau && dist[v].is_finite() {
+                    // (Each pixel is stamped once a pass: the stack holds them all.)
+                    stamp[v] = pass;
+                    stack[top] = v as u32;
+                    top += 1;
                 }
-            }
+            };
+            visit(0);
+            visit(1);
+            visit(2);
+            visit(3);
+            visit(4);
+            visit(5);
+            visit(6);
+            visit(7);
         }
+        // SAFETY: the flood wrote the first `count` members (every pixel popped),
+        // within the capacity (each pixel at most once, `n` of them).
+        unsafe { scratch.members.set_len(count) };
         if area < config.min_area_m2 || far_d - tau < config.min_extent_m {
             continue;
         }

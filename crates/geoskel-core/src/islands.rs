@@ -215,16 +215,27 @@ impl Islands {
                         bbox.y1 = bbox.y1.max(py + 1);
                         let edges = graph.mask(p);
                         let open = edges != 0xFF;
-                        for k in 0..8 {
+                        // (The eight directions written out: constant bits and offsets.)
+                        let (label, stack, offsets) =
+                            (&mut self.label, &mut self.stack, graph.offsets);
+                        let mut visit = |k: usize| {
                             if edges & (1 << k) == 0 {
-                                continue;
+                                return;
                             }
-                            let q = graph.neighbour(p, k);
-                            if self.label[q] != stamp {
-                                self.label[q] = stamp;
-                                self.stack.push(q as u32);
+                            let q = (p as isize + offsets[k]) as usize;
+                            if label[q] != stamp {
+                                label[q] = stamp;
+                                stack.push(q as u32);
                             }
-                        }
+                        };
+                        visit(0);
+                        visit(1);
+                        visit(2);
+                        visit(3);
+                        visit(4);
+                        visit(5);
+                        visit(6);
+                        visit(7);
                         let mut b = graph.bridge_head[p];
                         while b != NO_BRIDGE {
                             let br = graph.bridges[b as usize];

@@ -508,21 +508,32 @@ impl SegmentMaps {
             self.stack.clear();
             self.stack.push(tip);
             m.values[tip as usize] = value(geo.dist[tip as usize]);
-            while let Some(p) = self.stack.pop() {
+            let (values, stack) = (&mut m.values[..], &mut self.stack);
+            let (dist, masks, offsets) = (&geo.dist[..], graph.masks(), graph.offsets);
+            while let Some(p) = stack.pop() {
                 let p = p as usize;
                 bounds.add_xy(cols.xy(p));
-                let bits = graph.mask(p);
-                for k in 0..8 {
+                let bits = masks[p];
+                // (The eight directions written out: constant bits and offsets.)
+                let mut visit = |k: usize| {
                     if bits & (1 << k) == 0 {
-                        continue;
+                        return;
                     }
-                    let q = graph.neighbour(p, k);
-                    let d = geo.dist[q];
-                    if m.values[q] == 0 && d > tau && d.is_finite() {
-                        m.values[q] = value(d);
-                        self.stack.push(q as u32);
+                    let q = (p as isize + offsets[k]) as usize;
+                    let d = dist[q];
+                    if values[q] == 0 && d > tau && d.is_finite() {
+                        values[q] = value(d);
+                        stack.push(q as u32);
                     }
-                }
+                };
+                visit(0);
+                visit(1);
+                visit(2);
+                visit(3);
+                visit(4);
+                visit(5);
+                visit(6);
+                visit(7);
             }
         }
         // The tip's shortest path down to τ belongs to the limb as well, also where
@@ -726,16 +737,22 @@ impl SegmentMaps {
                 }
                 // (The mask as it was: a cut clears only this edge's bit of i.)
                 let bits = graph.mask(i);
-                for k in 0..8 {
-                    if bits & (1 << k) == 0 {
-                        continue;
-                    }
-                    let j = graph.neighbour(i, k);
-                    if m.values[j] == 0 {
+                // (The eight directions written out: constant bits and offsets.)
+                let offsets = graph.offsets;
+                let mut visit = |k: usize| {
+                    if bits & (1 << k) != 0 && m.values[(i as isize + offsets[k]) as usize] == 0 {
                         graph.cut(i, k);
                         cut += 1;
                     }
-                }
+                };
+                visit(0);
+                visit(1);
+                visit(2);
+                visit(3);
+                visit(4);
+                visit(5);
+                visit(6);
+                visit(7);
             }
         }
         cut
@@ -832,22 +849,33 @@ impl SegmentMaps {
         self.tmp2[tip as usize] = 1;
         let mut best = geo.dist[tip as usize];
         let mut s = 0;
-        while s < self.stack.len() {
-            let p = self.stack[s] as usize;
+        let (seen, stack) = (&mut self.tmp2[..], &mut self.stack);
+        let (dist, masks, offsets) = (&geo.dist[..], graph.masks(), graph.offsets);
+        while s < stack.len() {
+            let p = stack[s] as usize;
             s += 1;
-            best = best.min(geo.dist[p]);
-            let bits = graph.mask(p);
-            for k in 0..8 {
+            best = best.min(dist[p]);
+            let bits = masks[p];
+            // (The eight directions written out: constant bits and offsets.)
+            let mut visit = |k: usize| {
                 if bits & (1 << k) == 0 {
-                    continue;
+                    return;
                 }
-                let q = graph.neighbour(p, k);
-                let d = geo.dist[q];
-                if self.tmp2[q] == 0 && d > tau && d.is_finite() {
-                    self.tmp2[q] = 1;
-                    self.stack.push(q as u32);
+                let q = (p as isize + offsets[k]) as usize;
+                let d = dist[q];
+                if seen[q] == 0 && d > tau && d.is_finite() {
+                    seen[q] = 1;
+                    stack.push(q as u32);
                 }
-            }
+            };
+            visit(0);
+            visit(1);
+            visit(2);
+            visit(3);
+            visit(4);
+            visit(5);
+            visit(6);
+            visit(7);
         }
         for &p in &self.stack {
             self.tmp2[p as usize] = 0;

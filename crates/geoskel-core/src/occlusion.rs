@@ -1098,7 +1098,9 @@ struct Spans<'a> {
 /// values directly ([`dilate_at`] elsewhere: the same value).
 fn dilate(src: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
     for y in over.rows.0..over.rows.1 {
-        for x in over.cols[y].0..over.cols[y].1 {
+        let (c0, c1) = over.cols[y];
+        let (a, b) = lanes_3x3(Morph::Dilate, src, src, dst, (w, h), y, (c0, c1));
+        for x in (c0..a).chain(b..c1) {
             let i = y * w + x;
             let own = src[i];
             dst[i] = if own != 0 {
@@ -1166,7 +1168,9 @@ pub(crate) fn pixel_of(x: f32, n: usize) -> Option<usize> {
 /// their nine values directly ([`erode_at`] elsewhere: the same value).
 fn erode(src: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
     for y in over.rows.0..over.rows.1 {
-        for x in over.cols[y].0..over.cols[y].1 {
+        let (c0, c1) = over.cols[y];
+        let (a, b) = lanes_3x3(Morph::Erode, src, src, dst, (w, h), y, (c0, c1));
+        for x in (c0..a).chain(b..c1) {
             let i = y * w + x;
             let v = src[i];
             dst[i] = if v == 0 {
@@ -1211,20 +1215,143 @@ fn erode_at(src: &[u16], w: usize, h: usize, x: usize, y: usize) -> u16 {
 /// original).
 fn reconstruct(eroded: &[u16], orig: &[u16], dst: &mut [u16], w: usize, h: usize, over: Spans<'_>) {
     for y in over.rows.0..over.rows.1 {
-        for x in over.cols[y].0..over.cols[y].1 {
-            let v = orig[y * w + x];
-            let mut near = false;
-            if v != 0 {
-                'n: for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                        if eroded[yy * w + xx] != 0 {
-                            near = true;
-                            break 'n;
-                        }
-                    }
+        let (c0, c1) = over.cols[y];
+        let (a, b) = lanes_3x3(Morph::Reconstruct, eroded, orig, dst, (w, h), y, (c0, c1));
+        for x in (c0..a).chain(b..c1) {
+            dst[y * w + x] = reconstruct_at(eroded, orig, w, h, x, y);
+        }
+    }
+}
+
+/// [`reconstruct`]'s value at `(x, y)`, the neighbourhood clipped to the image.
+fn reconstruct_at(eroded: &[u16], orig: &[u16], w: usize, h: usize, x: usize, y: usize) -> u16 {
+    let v = orig[y * w + x];
+    let mut near = false;
+    if v != 0 {
+        'n: for yy in y.saturating_sub(1)..(y + 2).min(h) {
+            for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                if eroded[yy * w + xx] != 0 {
+                    near = true;
+                    break 'n;
                 }
             }
-            dst[y * w + x] = if near { v } else { 0 };
+        }
+    }
+    if near {
+        v
+    } else {
+        0
+    }
+}
+
+/// The 3×3 operations of [`SegmentMaps::propagate_with`].
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Morph {
+    /// [`dilate`] of `src` (`own` the same map).
+    Dilate,
+    /// [`erode`] of `src` (`own` the same map).
+    Erode,
+    /// [`reconstruct`]: `own` where `src` (the eroded map) has a nonzero pixel in
+    /// the 3×3 neighbourhood.
+    Reconstruct,
+}
+
+/// Row `y`'s pixels from column `c0` up to `c1` that `op` computes sixteen at a
+/// time (AVX2, where the processor has it): the blocks whose 3×3 neighbourhoods lie
+/// inside the image, written into `dst`; returns their columns `a..b` (empty when
+/// none), the same values as the scalar loops' (the minimum of the nine `v − 1`,
+/// wrapping, is the smallest nonzero value for the dilation; a zero minimum, any
+/// zero, for the erosion; a zero OR, none nonzero, for the reconstruction).
+#[inline]
+fn lanes_3x3(
+    op: Morph,
+    src: &[u16],
+    own: &[u16],
+    dst: &mut [u16],
+    (w, h): (usize, usize),
+    y: usize,
+    (c0, c1): (usize, usize),
+) -> (usize, usize) {
+    let a = c0.max(1);
+    // Blocks [x, x + 16) with x ≥ 1 and x + 17 ≤ w, in rows 1 ..= h − 2.
+    let end = c1.min(w.saturating_sub(1));
+    if !(y >= 1 && y + 1 < h && a + 16 <= end) {
+        return (c0, c0);
+    }
+    let blocks = (end - a) / 16;
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        let n = w * h;
+        assert!(src.len() >= n && own.len() >= n && dst.len() >= n);
+        // SAFETY: AVX2 (checked); every block's reads lie in rows y − 1 ..= y + 1,
+        // columns x − 1 ..= x + 16 < w, all inside the n pixels the slices hold
+        // (asserted), and its writes in row y's columns x .. x + 16.
+        unsafe { lanes_3x3_avx2(op, src, own, dst, w, y, a, blocks) };
+        return (a, a + 16 * blocks);
+    }
+    (c0, c0)
+}
+
+/// [`lanes_3x3`]'s blocks.
+///
+/// # Safety
+/// The processor has AVX2; row `y` has a row above and below, `x0 ≥ 1`, `x0 + 16 ×
+/// blocks + 1 ≤ w`, and the slices hold the image.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn lanes_3x3_avx2(
+    op: Morph,
+    src: &[u16],
+    own: &[u16],
+    dst: &mut [u16],
+    w: usize,
+    y: usize,
+    x0: usize,
+    blocks: usize,
+) {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller's contract (every index read or written lies inside).
+    unsafe {
+        let zero = _mm256_setzero_si256();
+        let one = _mm256_set1_epi16(1);
+        let at = |j: usize| _mm256_loadu_si256(src.as_ptr().add(j) as *const __m256i);
+        for b in 0..blocks {
+            let i = y * w + x0 + 16 * b;
+            let nine = [
+                at(i - w - 1),
+                at(i - w),
+                at(i - w + 1),
+                at(i - 1),
+                at(i),
+                at(i + 1),
+                at(i + w - 1),
+                at(i + w),
+                at(i + w + 1),
+            ];
+            let v = _mm256_loadu_si256(own.as_ptr().add(i) as *const __m256i);
+            let out = match op {
+                Morph::Dilate => {
+                    let m = nine.iter().fold(_mm256_set1_epi16(-1), |m, &u| {
+                        _mm256_min_epu16(m, _mm256_sub_epi16(u, one))
+                    });
+                    let smallest = _mm256_add_epi16(m, one);
+                    // Own nonzero: own; else the smallest nonzero neighbour (or 0).
+                    let empty = _mm256_cmpeq_epi16(v, zero);
+                    _mm256_or_si256(v, _mm256_and_si256(empty, smallest))
+                }
+                Morph::Erode => {
+                    let m = nine
+                        .iter()
+                        .fold(_mm256_set1_epi16(-1), |m, &u| _mm256_min_epu16(m, u));
+                    _mm256_andnot_si256(_mm256_cmpeq_epi16(m, zero), v)
+                }
+                Morph::Reconstruct => {
+                    let any = nine.iter().fold(zero, |m, &u| _mm256_or_si256(m, u));
+                    _mm256_andnot_si256(_mm256_cmpeq_epi16(any, zero), v)
+                }
+            };
+            _mm256_storeu_si256(dst.as_mut_ptr().add(i) as *mut __m256i, out);
         }
     }
 }
@@ -1241,12 +1368,14 @@ mod tests {
     }
 
     proptest! {
-        /// The 3×3 dilation and erosion reading nine values directly off the border give
-        /// the clipped neighbourhood's values at every pixel of random maps (sparse
-        /// to dense, values up to 65535, random spans touching the image's edges).
+        /// The 3×3 dilation, erosion and reconstruction (sixteen pixels at a time
+        /// inside, nine values read directly off the border, clipped at it) give the
+        /// clipped neighbourhood's values at every pixel of random maps (sparse to
+        /// dense, values up to 65535, random spans touching the image's edges, rows
+        /// wide enough for several blocks).
         #[test]
         fn morphology_matches_the_clipped_neighbourhoods(
-            w in 1usize..24, h in 1usize..20, seed in any::<u64>(), fill in 0u64..10,
+            w in 1usize..70, h in 1usize..20, seed in any::<u64>(), fill in 0u64..10,
         ) {
             let mut s = seed | 1;
             let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
@@ -1274,6 +1403,13 @@ mod tests {
             for y in over.rows.0..over.rows.1 {
                 for x in cols[y].0..cols[y].1 {
                     prop_assert_eq!(out[y * w + x], erode_at(&a, w, h, x, y));
+                }
+            }
+            let e = map(&mut rnd);
+            reconstruct(&e, &a, &mut out, w, h, over);
+            for y in over.rows.0..over.rows.1 {
+                for x in cols[y].0..cols[y].1 {
+                    prop_assert_eq!(out[y * w + x], reconstruct_at(&e, &a, w, h, x, y));
                 }
             }
         }

@@ -778,11 +778,24 @@ impl SegmentMaps {
         let (w, h) = (self.width as isize, self.height as isize);
         let region = self.flow_region(limbs, 1);
         let mut added = 0;
+        // The maps of `limbs` alone ([`SegmentMaps::covers`] without the others'
+        // flags and values on every call; mostly one).
+        let mut on: [&[u16]; 4] = [&[]; 4];
+        let mut k = 0;
+        for (m, _) in self.maps.iter().zip(limbs).filter(|(_, l)| *l) {
+            on[k] = &m.values;
+            k += 1;
+        }
+        let covers = |i: usize| match k {
+            0 => false,
+            1 => on[0][i] != 0,
+            _ => on[..k].iter().any(|v| v[i] != 0),
+        };
         const DIRS: [(isize, isize); 4] = [(1, 0), (0, 1), (1, 1), (-1, 1)];
         for y in region.y0..region.y1 {
             for x in region.x0..region.x1 {
                 let p = y * self.width + x;
-                if !fg.is_fg(p) || self.covers(limbs, p) {
+                if !fg.is_fg(p) || covers(p) {
                     continue;
                 }
                 let zp = fg.depth_m[p];
@@ -792,14 +805,14 @@ impl SegmentMaps {
                     let (mut cx, mut cy) = (x as isize + dx, y as isize + dy);
                     // (Most pixels have no carried map next to them: no walk.)
                     let inside = cx >= 0 && cy >= 0 && cx < w && cy < h;
-                    if !(inside && self.covers(limbs, (cy * w + cx) as usize)) {
+                    if !(inside && covers((cy * w + cx) as usize)) {
                         continue;
                     }
                     let mut zmin = f32::INFINITY;
                     let mut crossed = 0;
                     while crossed <= steps && cx >= 0 && cy >= 0 && cx < w && cy < h {
                         let q = (cy * w + cx) as usize;
-                        if !self.covers(limbs, q) {
+                        if !covers(q) {
                             break;
                         }
                         let zq = fg.depth_m[q];

@@ -292,7 +292,24 @@ impl Graph {
     pub(crate) fn masks(&self) -> &[u8] {
         &self.mask
     }
+}
 
+/// `visit(k)` for the eight directions in order, written out: inlined, each call's
+/// bit and offset are constants (a `for k in 0..8` loop around a flood's tests is
+/// left a loop by the compiler, twice the instructions).
+#[inline(always)]
+pub(crate) fn each_direction(mut visit: impl FnMut(usize)) {
+    visit(0);
+    visit(1);
+    visit(2);
+    visit(3);
+    visit(4);
+    visit(5);
+    visit(6);
+    visit(7);
+}
+
+impl Graph {
     /// The `k`-th neighbour of pixel `i` (caller guarantees it is inside the image).
     #[inline]
     pub fn neighbour(&self, i: usize, k: usize) -> usize {

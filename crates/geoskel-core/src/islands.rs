@@ -218,7 +218,7 @@ impl Islands {
                         // (The eight directions written out: constant bits and offsets.)
                         let (label, stack, offsets) =
                             (&mut self.label, &mut self.stack, graph.offsets);
-                        let mut visit = |k: usize| {
+                        crate::graph::each_direction(|k: usize| {
                             if edges & (1 << k) == 0 {
                                 return;
                             }
@@ -227,15 +227,7 @@ impl Islands {
                                 label[q] = stamp;
                                 stack.push(q as u32);
                             }
-                        };
-                        visit(0);
-                        visit(1);
-                        visit(2);
-                        visit(3);
-                        visit(4);
-                        visit(5);
-                        visit(6);
-                        visit(7);
+                        });
                         let mut b = graph.bridge_head[p];
                         while b != NO_BRIDGE {
                             let br = graph.bridges[b as usize];

@@ -374,7 +374,7 @@ pub fn find_extremities(
                 ifar = u;
             }
             // (The eight directions written out: constant bits and offsets.)
-            let mut visit = |k: usize| {
+            crate::graph::each_direction(|k: usize| {
                 if edges & (1 << k) == 0 {
                     return;
                 }
@@ -385,15 +385,7 @@ pub fn find_extremities(
                     stack[top] = v as u32;
                     top += 1;
                 }
-            };
-            visit(0);
-            visit(1);
-            visit(2);
-            visit(3);
-            visit(4);
-            visit(5);
-            visit(6);
-            visit(7);
+            });
         }
         // SAFETY: the flood wrote the first `count` members (every pixel popped),
         // within the capacity (each pixel at most once, `n` of them).

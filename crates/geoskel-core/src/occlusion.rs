@@ -515,7 +515,7 @@ impl SegmentMaps {
                 bounds.add_xy(cols.xy(p));
                 let bits = masks[p];
                 // (The eight directions written out: constant bits and offsets.)
-                let mut visit = |k: usize| {
+                crate::graph::each_direction(|k: usize| {
                     if bits & (1 << k) == 0 {
                         return;
                     }
@@ -525,15 +525,7 @@ impl SegmentMaps {
                         values[q] = value(d);
                         stack.push(q as u32);
                     }
-                };
-                visit(0);
-                visit(1);
-                visit(2);
-                visit(3);
-                visit(4);
-                visit(5);
-                visit(6);
-                visit(7);
+                });
             }
         }
         // The tip's shortest path down to τ belongs to the limb as well, also where
@@ -739,20 +731,12 @@ impl SegmentMaps {
                 let bits = graph.mask(i);
                 // (The eight directions written out: constant bits and offsets.)
                 let offsets = graph.offsets;
-                let mut visit = |k: usize| {
+                crate::graph::each_direction(|k: usize| {
                     if bits & (1 << k) != 0 && m.values[(i as isize + offsets[k]) as usize] == 0 {
                         graph.cut(i, k);
                         cut += 1;
                     }
-                };
-                visit(0);
-                visit(1);
-                visit(2);
-                visit(3);
-                visit(4);
-                visit(5);
-                visit(6);
-                visit(7);
+                });
             }
         }
         cut
@@ -870,7 +854,7 @@ impl SegmentMaps {
             best = best.min(dist[p]);
             let bits = masks[p];
             // (The eight directions written out: constant bits and offsets.)
-            let mut visit = |k: usize| {
+            crate::graph::each_direction(|k: usize| {
                 if bits & (1 << k) == 0 {
                     return;
                 }
@@ -880,15 +864,7 @@ impl SegmentMaps {
                     seen[q] = 1;
                     stack.push(q as u32);
                 }
-            };
-            visit(0);
-            visit(1);
-            visit(2);
-            visit(3);
-            visit(4);
-            visit(5);
-            visit(6);
-            visit(7);
+            });
         }
         for &p in &self.stack {
             self.tmp2[p as usize] = 0;

@@ -392,14 +392,24 @@ impl Islands {
             inv_f: self.inv_f,
             ray_max: self.ray_max,
         };
+        // With one attachment, no pair costlier than the nearest pair's gap plus the
+        // slack is ever bridged (see below): each search after the first pair found
+        // looks only below that bound from the nearest pair so far (a little above,
+        // for rounding), and finds the same nearest target where it is below it.
+        let capped = max_attachments == 1 && !self.plain;
+        let mut cap2 = f32::INFINITY;
         for &a in &self.border {
             let best = if self.plain {
                 search.nearest_scan(a as usize)
             } else {
-                search.nearest(a as usize)
+                search.nearest(a as usize, cap2)
             };
             if let Some((b, d2)) = best {
                 self.pairs.push((a, b, d2));
+                if capped {
+                    let cap = (d2.sqrt() + slack_m) * 1.0001 + 1e-6;
+                    cap2 = cap2.min(cap * cap);
+                }
             }
         }
         if self.pairs.is_empty() {
@@ -580,7 +590,10 @@ impl Search<'_> {
     /// outward from the pixel's own and, in each, the columns whose targets may
     /// still beat the best so far by the lower bound of [`ray_max`] (a cost is
     /// never below the 3D distance).
-    fn nearest(&self, a: usize) -> Option<(u32, f32)> {
+    ///
+    /// Targets of cost `cap2` or more need not be found: the answer is the same
+    /// where the nearest costs less, else `None` or some target within the limit.
+    fn nearest(&self, a: usize, cap2: f32) -> Option<(u32, f32)> {
         let (w, window, reach) = (self.fg.width, self.window, self.reach);
         let pa = self.fg.points[a];
         let (ax, ay) = self.cols.xy(a);
@@ -608,7 +621,9 @@ impl Search<'_> {
         // Rows below, then above, each outward until no target there can be
         // within the best cost so far.
         let visit = |r: u32, best: &mut Option<(u32, f32)>| -> bool {
-            let bound = best.map_or(self.limit2, |(_, c)| c.min(self.limit2));
+            let bound = best
+                .map_or(self.limit2, |(_, c)| c.min(self.limit2))
+                .min(cap2);
             let ry = ky * (r as f32 - r_own as f32).abs();
             let room = bound - ry * ry;
             if room < 0.0 {
@@ -1029,7 +1044,8 @@ mod tests {
         /// bridges as the scan of every target within reach, bit for bit: random
         /// boxes at random depths over a slab (a wide field of view, 100 px focal
         /// length over 120 px, for the bound's ray factor), with and without a
-        /// limb's hint, under the plain and the axis rule.
+        /// limb's hint, under the plain and the axis rule, with one attachment (the
+        /// searches capped by the nearest pair so far) or more.
         #[test]
         fn pruned_search_matches_the_full_scan(seed in proptest::prelude::any::<u64>(),
                                                boxes in 1usize..12, hinted in proptest::prelude::any::<bool>(),
@@ -1071,6 +1087,7 @@ mod tests {
                 island_limb_min_area_m2: 0.0002,
                 island_max_gap_m: 0.2 + rnd(40) as f32 * 0.01,
                 island_slack_m: rnd(3) as f32 * 0.01,
+                island_attachments: 1 + rnd(2) * rnd(3),
                 island_limb_axis_weight: if axis { 0.5 } else { 0.0 },
                 ..Default::default()
             };

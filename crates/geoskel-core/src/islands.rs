@@ -302,15 +302,20 @@ impl Islands {
         let w = fg.width;
         self.targets.clear();
         self.rows_held.clear();
-        let target = |q: usize| {
-            let open = graph.mask(q) != 0xFF;
-            open && only.is_none_or(|(k, hs)| {
+        let hinted = |q: usize| {
+            only.is_none_or(|(k, hs)| {
                 hs.iter().enumerate().all(|(j, h)| match h {
                     Some(h) => (h[q] != 0) == (j == k),
                     None => true,
                 })
             })
         };
+        let target = |q: usize| graph.mask(q) != 0xFF && hinted(q);
+        #[cfg(target_arch = "x86_64")]
+        let lanes = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let lanes = false;
+        let masks = graph.masks();
         for y in window.y0..window.y1 {
             let start = self.targets.len();
             self.row_start[y] = start as u32;
@@ -326,10 +331,37 @@ impl Islands {
                 }
             } else {
                 let (z, d) = (&fg.depth_m[a..b], &map.dist[a..b]);
-                for (c, (z, d)) in z.chunks(8).zip(d.chunks(8)).enumerate() {
+                // With AVX2, whole chunks' edge masks in the same test: the targets
+                // are few among the reached pixels.
+                let mut from = 0;
+                #[cfg(target_arch = "x86_64")]
+                if lanes {
+                    let m8 = &masks[a..b];
+                    while from + 8 <= z.len() {
+                        // SAFETY: AVX2 (checked above); the three slices hold 8
+                        // values from `from` on (the loop's condition, equal lengths).
+                        let mut m = unsafe {
+                            open_reached8(
+                                z.as_ptr().add(from),
+                                d.as_ptr().add(from),
+                                m8.as_ptr().add(from),
+                            )
+                        };
+                        while m != 0 {
+                            let q = a + from + m.trailing_zeros() as usize;
+                            m &= m - 1;
+                            if hinted(q) {
+                                self.targets.push(q as u32);
+                            }
+                        }
+                        from += 8;
+                    }
+                }
+                let _ = (lanes, masks);
+                for (c, (z, d)) in z[from..].chunks(8).zip(d[from..].chunks(8)).enumerate() {
                     let mut m = reached_mask(z, d);
                     while m != 0 {
-                        let q = a + 8 * c + m.trailing_zeros() as usize;
+                        let q = a + from + 8 * c + m.trailing_zeros() as usize;
                         m &= m - 1;
                         if target(q) {
                             self.targets.push(q as u32);
@@ -483,6 +515,33 @@ fn reached_mask(z: &[f32], d: &[f32]) -> u32 {
             .zip(d)
             .enumerate()
             .fold(0, |m, (i, p)| m | bit(i, p)),
+    }
+}
+
+/// Bit `i` set where pixel `i` of eight is foreground (`z > 0`), reached (`d`
+/// finite) and lacks an edge (mask not `0xFF`): [`reached_mask`] and the edges'
+/// test at once.
+///
+/// # Safety
+/// The processor has AVX2; `z`, `d` and `m` point at 8 readable values each.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn open_reached8(z: *const f32, d: *const f32, m: *const u8) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX2 and 8 values behind each pointer (the caller's contract).
+    unsafe {
+        let fg = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_loadu_ps(z), _mm256_setzero_ps());
+        let abs = _mm256_and_ps(
+            _mm256_loadu_ps(d),
+            _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff)),
+        );
+        // (|d| < ∞: false for NaN too, as `is_finite`.)
+        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs, _mm256_set1_ps(f32::INFINITY));
+        let reached = _mm256_movemask_ps(_mm256_and_ps(fg, finite)) as u32;
+        let bytes = _mm_loadl_epi64(m as *const __m128i);
+        let full = _mm_movemask_epi8(_mm_cmpeq_epi8(bytes, _mm_set1_epi8(-1))) as u32 & 0xFF;
+        reached & !full
     }
 }
 

@@ -307,5 +307,43 @@ fn flow(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, full_frame, median, graph_and_geodesic, ik, flow);
+/// The host's memory latency, a second yardstick beside the binary-heap Dijkstra:
+/// 100,000 dependent loads through a random cycle over 8 MiB (past this core's L2,
+/// inside an idle L3). This machine's neighbours share its L3: when they fill it,
+/// these loads go to memory and take several times as long, and the frames, which
+/// move some 20 MB past the L2 each, slow down with them (see the README's speed
+/// section), while code in the L1 and L2 does not.
+fn host(c: &mut Criterion) {
+    let n = 1usize << 21;
+    // A single cycle through all n slots (Sattolo's shuffle), from a fixed seed.
+    let mut next: Vec<u32> = (0..n as u32).collect();
+    let mut s = 0x9E37_79B9_7F4A_7C15u64;
+    for i in (1..n).rev() {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        next.swap(i, (s % i as u64) as usize);
+    }
+    let mut g = c.benchmark_group("host");
+    g.bench_function("pointer_chase_8mib_100k", |b| {
+        let mut p = 0u32;
+        b.iter(|| {
+            for _ in 0..100_000 {
+                p = next[p as usize];
+            }
+            black_box(p)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    full_frame,
+    median,
+    graph_and_geodesic,
+    ik,
+    flow,
+    host
+);
 criterion_main!(benches);

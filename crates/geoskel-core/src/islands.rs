@@ -313,9 +313,6 @@ impl Islands {
         let target = |q: usize| graph.mask(q) != 0xFF && hinted(q);
         #[cfg(target_arch = "x86_64")]
         let lanes = std::arch::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let lanes = false;
-        let masks = graph.masks();
         for y in window.y0..window.y1 {
             let start = self.targets.len();
             self.row_start[y] = start as u32;
@@ -336,7 +333,7 @@ impl Islands {
                 let mut from = 0;
                 #[cfg(target_arch = "x86_64")]
                 if lanes {
-                    let m8 = &masks[a..b];
+                    let m8 = &graph.masks()[a..b];
                     while from + 8 <= z.len() {
                         // SAFETY: AVX2 (checked above); the three slices hold 8
                         // values from `from` on (the loop's condition, equal lengths).
@@ -357,7 +354,6 @@ impl Islands {
                         from += 8;
                     }
                 }
-                let _ = (lanes, masks);
                 for (c, (z, d)) in z[from..].chunks(8).zip(d[from..].chunks(8)).enumerate() {
                     let mut m = reached_mask(z, d);
                     while m != 0 {

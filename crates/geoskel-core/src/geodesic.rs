@@ -184,7 +184,6 @@ pub struct BucketQueue {
     ring: usize,
     inv_width: f32,
     cur: usize,
-    len: usize,
     /// Ring slots one by one even where they could be found eight at a time
     /// ([`BucketQueue::slots_fit`]); for tests.
     pub(crate) narrow: bool,
@@ -221,7 +220,6 @@ impl BucketQueue {
             ring: 1,
             inv_width: 1.0,
             cur: 0,
-            len: 0,
             narrow: false,
         }
     }
@@ -229,7 +227,7 @@ impl BucketQueue {
     /// Sets it up, empty, for edge weights in `[lightest, heaviest]`; false when
     /// that range needs more than [`MAX_RING`] buckets (or has no positive floor).
     pub fn reset(&mut self, lightest: f32, heaviest: f32) -> bool {
-        debug_assert!(self.len == 0);
+        debug_assert!(self.is_empty());
         // Narrower than the lightest edge by a margin that no rounding of d / width
         // can eat.
         let width = lightest * 0.99;
@@ -253,7 +251,7 @@ impl BucketQueue {
     /// range and the heaviest edge, and the scan starts at `lo`'s bucket. False
     /// when that takes more than [`MAX_RING`] buckets.
     pub fn reset_span(&mut self, lightest: f32, heaviest: f32, lo: f32, hi: f32) -> bool {
-        debug_assert!(self.len == 0);
+        debug_assert!(self.is_empty());
         let width = lightest * 0.99;
         if !(width > 0.0 && width.is_finite() && heaviest.is_finite()) {
             return false;
@@ -338,8 +336,6 @@ impl BucketQueue {
                 if x != NONE {
                     self.links.get_unchecked_mut(x as usize).prev = p;
                 }
-            } else {
-                self.len += 1;
             }
             let h = *self.heads.get_unchecked(s);
             let l = self.links.get_unchecked_mut(n);
@@ -356,25 +352,62 @@ impl BucketQueue {
     /// Removes and returns a node of the lowest bucket.
     #[inline(always)]
     pub fn pop(&mut self) -> Option<u32> {
-        if self.len == 0 {
-            return None;
-        }
+        self.pop_next().map(|(node, _)| node)
+    }
+
+    /// Whether no node is queued (every bucket of the ring empty).
+    pub fn is_empty(&self) -> bool {
+        self.heads[..self.ring].iter().all(|&h| h == NONE)
+    }
+
+    /// [`BucketQueue::pop`], with the node that the next pop returns when it is
+    /// known already (the popped node's successor in its bucket, else `NONE`).
+    ///
+    /// The queue keeps no count: every queued node lies within a ring's length of
+    /// the current bucket, so a scan that finds the whole ring empty finds the
+    /// queue empty (and leaves the current bucket where it was).
+    #[inline(always)]
+    fn pop_next(&mut self) -> Option<(u32, u32)> {
         let mask = self.ring - 1;
-        let mut s = self.cur & mask;
-        while self.heads[s] == NONE {
-            self.cur += 1;
-            s = self.cur & mask;
+        // SAFETY (all accesses): slots are masked into the ring, which fits in
+        // `heads` (`reset`), and every node in a bucket is below `links.len()`
+        // (each push's check or its caller's contract).
+        unsafe {
+            let mut s = self.cur & mask;
+            if *self.heads.get_unchecked(s) == NONE {
+                let start = self.cur;
+                loop {
+                    self.cur += 1;
+                    if self.cur - start == self.ring {
+                        self.cur = start;
+                        return None;
+                    }
+                    s = self.cur & mask;
+                    if *self.heads.get_unchecked(s) != NONE {
+                        break;
+                    }
+                }
+            }
+            let node = *self.heads.get_unchecked(s);
+            let n = node as usize;
+            let x = self.links.get_unchecked(n).next;
+            *self.heads.get_unchecked_mut(s) = x;
+            if x != NONE {
+                self.links.get_unchecked_mut(x as usize).prev = NONE;
+            }
+            self.links.get_unchecked_mut(n).slot = NONE;
+            Some((node, x))
         }
-        let node = self.heads[s];
-        let n = node as usize;
-        let x = self.links[n].next;
-        self.heads[s] = x;
-        if x != NONE {
-            self.links[x as usize].prev = NONE;
+    }
+
+    /// The bucket successor of a queued node `h` (`NONE` for `NONE`).
+    #[inline(always)]
+    fn next_of(&self, h: u32) -> u32 {
+        if h == NONE {
+            return NONE;
         }
-        self.links[n].slot = NONE;
-        self.len -= 1;
-        Some(node)
+        // SAFETY: a queued node is below `links.len()` (see `pop_next`).
+        unsafe { self.links.get_unchecked(h as usize).next }
     }
 }
 
@@ -563,9 +596,10 @@ impl BucketQueue {
 trait PixelQueue {
     fn push_or_decrease(&mut self, node: u32, d: f32);
     fn pop(&mut self) -> Option<u32>;
-    /// Nodes likely popped next (`NONE` where unknown), for prefetching.
-    fn upcoming(&self) -> [u32; 2] {
-        [NONE; 2]
+    /// [`PixelQueue::pop`], and the nodes likely popped next (`NONE` where
+    /// unknown), for prefetching.
+    fn pop_upcoming(&mut self) -> Option<(u32, [u32; 2])> {
+        self.pop().map(|u| (u, [NONE; 2]))
     }
 }
 
@@ -579,16 +613,11 @@ impl PixelQueue for BucketQueue {
         BucketQueue::pop(self)
     }
     #[inline(always)]
-    fn upcoming(&self) -> [u32; 2] {
-        // The lowest bucket's head is popped next, then its successor (this
-        // node's edges never reach into its own bucket).
-        let h = self.heads[self.cur & (self.ring - 1)];
-        let after = if h == NONE {
-            NONE
-        } else {
-            self.links[h as usize].next
-        };
-        [h, after]
+    fn pop_upcoming(&mut self) -> Option<(u32, [u32; 2])> {
+        // The popped node's successor in its bucket is popped next, then that
+        // one's (this node's edges never reach into its own bucket).
+        let (u, h) = self.pop_next()?;
+        Some((u, [h, self.next_of(h)]))
     }
 }
 
@@ -666,24 +695,27 @@ fn dijkstra_run<Q: PixelQueue>(
     let mut near = f32::INFINITY;
     // Most frames have no bridges: their per-pixel heads are not even read.
     let bridged = graph.bridge_count() > 0;
-    while let Some(u) = queue.pop() {
+    while let Some((u, upcoming)) = queue.pop_upcoming() {
         // The nodes popped next: their edges fetched while this one is relaxed.
         #[cfg(target_arch = "x86_64")]
-        for next in queue.upcoming() {
-            if let Some(ws) = graph.weights.get(next as usize) {
-                // SAFETY: a prefetch hint of an element in bounds; it reads nothing.
-                unsafe {
-                    use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-                    _mm_prefetch::<_MM_HINT_T0>(ws.as_ptr() as *const i8);
-                }
+        for next in upcoming {
+            // A hint, reading nothing, of any address (that of `NONE` too: the
+            // pointer is only formed, by wrapping arithmetic, never read).
+            let at = graph.weights.as_ptr().wrapping_add(next as usize);
+            // SAFETY: a prefetch never faults and has no effect but on the cache.
+            unsafe {
+                use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+                _mm_prefetch::<_MM_HINT_T0>(at as *const i8);
             }
         }
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
         let du = map.dist[ui];
-        far = far.max(du);
-        near = near.min(du);
+        // `f32::max` and `min` without their NaN handling, which they need not do
+        // here: the same values (a NaN `du` leaves both as they are, as there).
+        far = if du > far { du } else { far };
+        near = if du < near { du } else { near };
         if map.settled % BLOCK == 0 {
             map.block_max[map.settled / BLOCK - 1] = far;
             map.block_min[map.settled / BLOCK - 1] = near;
@@ -1872,6 +1904,71 @@ mod tests {
             let mut got = Vec::new();
             while let Some((_, k)) = h.pop() { got.push(k); }
             prop_assert_eq!(got, sorted);
+        }
+
+        /// The bucket queue against a plain model (a list of the queued nodes and
+        /// their distances) over Dijkstra-like pushes (each at most the heaviest
+        /// edge beyond the last node popped), decreases and pops, with the queue
+        /// drained now and then (then popped once more while empty) and pushed
+        /// again: every pop returns a queued node of the lowest bucket (buckets
+        /// floored at the current one, as the queue keeps them), `None` exactly
+        /// when the model is empty, and an empty pop changes nothing.
+        #[test]
+        fn bucket_queue_pops_the_lowest_bucket(seed in any::<u64>(), n in 1usize..60,
+                                               lightest in 0.001f32..0.01, span in 1.0f32..40.0,
+                                               steps in 1usize..400) {
+            let heaviest = lightest * span;
+            let mut q = BucketQueue::new(n);
+            prop_assert!(q.reset(lightest, heaviest));
+            let inv = 1.0 / (lightest * 0.99);
+            let bucket = |d: f32| (d * inv) as u32 as usize;
+            let mut rnd = xorshift(seed);
+            let mut queued: Vec<(u32, f32)> = Vec::new();
+            let (mut last, mut floor) = (0.0f32, 0usize);
+            for _ in 0..steps {
+                match rnd() % 8 {
+                    0..=3 => {
+                        let node = (rnd() % n as u64) as u32;
+                        let d = last + heaviest * (rnd() % 1000) as f32 / 1000.0;
+                        match queued.iter_mut().find(|e| e.0 == node) {
+                            Some(e) if d < e.1 => e.1 = d,
+                            Some(_) => continue,
+                            None => queued.push((node, d)),
+                        }
+                        q.push_or_decrease(node, d);
+                    }
+                    7 => {
+                        // Drain, then pop the empty queue once more.
+                        while let Some(u) = q.pop() {
+                            let at = queued.iter().position(|e| e.0 == u);
+                            prop_assert!(at.is_some(), "popped {} not queued", u);
+                            let (_, d) = queued.swap_remove(at.unwrap());
+                            floor = bucket(d).max(floor);
+                            last = last.max(d);
+                        }
+                        prop_assert!(queued.is_empty(), "{} nodes left", queued.len());
+                        prop_assert!(q.is_empty());
+                        prop_assert_eq!(q.pop(), None);
+                    }
+                    _ => {
+                        let got = q.pop();
+                        if queued.is_empty() {
+                            prop_assert_eq!(got, None);
+                            continue;
+                        }
+                        let Some(u) = got else {
+                            return Err(TestCaseError::fail("None with nodes queued"));
+                        };
+                        let at = queued.iter().position(|e| e.0 == u);
+                        prop_assert!(at.is_some(), "popped {} not queued", u);
+                        let lowest = queued.iter().map(|e| bucket(e.1).max(floor)).min().unwrap();
+                        let (_, d) = queued.swap_remove(at.unwrap());
+                        prop_assert_eq!(bucket(d).max(floor), lowest, "node {} at {}", u, d);
+                        floor = lowest;
+                        last = last.max(d);
+                    }
+                }
+            }
         }
     }
 }

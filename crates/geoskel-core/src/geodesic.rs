@@ -671,6 +671,24 @@ fn relax_scalar<Q: PixelQueue>(
     }
 }
 
+/// The nodes popped next: their edges fetched while this one is relaxed.
+#[inline(always)]
+fn prefetch_weights(graph: &Graph, upcoming: [u32; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    for next in upcoming {
+        // A hint, reading nothing, of any address (that of `NONE` too: the
+        // pointer is only formed, by wrapping arithmetic, never read).
+        let at = graph.weights.as_ptr().wrapping_add(next as usize);
+        // SAFETY: a prefetch never faults and has no effect but on the cache.
+        unsafe {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            _mm_prefetch::<_MM_HINT_T0>(at as *const i8);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (graph, upcoming);
+}
+
 /// Dijkstra's loop: settles nodes in queue order, bookkeeping the settling order and
 /// its per-block extremes; `relax8(queue, map, u, du)` relaxes the eight grid edges
 /// of each settled node, the bridges are relaxed here.
@@ -696,18 +714,7 @@ fn dijkstra_run<Q: PixelQueue>(
     // Most frames have no bridges: their per-pixel heads are not even read.
     let bridged = graph.bridge_count() > 0;
     while let Some((u, upcoming)) = queue.pop_upcoming() {
-        // The nodes popped next: their edges fetched while this one is relaxed.
-        #[cfg(target_arch = "x86_64")]
-        for next in upcoming {
-            // A hint, reading nothing, of any address (that of `NONE` too: the
-            // pointer is only formed, by wrapping arithmetic, never read).
-            let at = graph.weights.as_ptr().wrapping_add(next as usize);
-            // SAFETY: a prefetch never faults and has no effect but on the cache.
-            unsafe {
-                use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-                _mm_prefetch::<_MM_HINT_T0>(at as *const i8);
-            }
-        }
+        prefetch_weights(graph, upcoming);
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;
@@ -1241,7 +1248,8 @@ unsafe fn settle_update_avx2<Q: PixelQueue>(
     let n = graph.width * graph.height;
     assert!(map.dist.len() >= n && graph.weights.len() >= n);
     let mut nearer = false;
-    while let Some(u) = heap.pop() {
+    while let Some((u, upcoming)) = heap.pop_upcoming() {
+        prefetch_weights(graph, upcoming);
         let ui = u as usize;
         map.order[map.settled] = u;
         map.settled += 1;

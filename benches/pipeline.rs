@@ -188,6 +188,56 @@ fn graph_and_geodesic(c: &mut Criterion) {
     g.finish();
 }
 
+/// The primary landmarks' regions: `find_extremities` at the tracker's τ on its
+/// own graph and distances of the frame just tracked (the regions' floods, tips
+/// and areas), plain and with the peaks of shared regions split off.
+fn landmarks(c: &mut Criterion) {
+    use geoskel_benches::{blocks, prepare_scene, prepare_scene_with};
+    use geoskel_core::landmarks::{find_extremities, ComponentScratch, Extremities};
+    use geoskel_core::synth::{BodyShape, Motion, Scene};
+    let mut g = c.benchmark_group("landmarks");
+    let mut near = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
+    near.distance_m = 2.0;
+    let cases = [
+        (prepare(CameraProfile::Kinect, 1), "kinect"),
+        (prepare(CameraProfile::TimeOfFlight, 1), "tof"),
+        (prepare_scene(near.clone(), 1), "kinect_2m"),
+        (
+            prepare_scene_with(near, 1, blocks(CameraProfile::Kinect)),
+            "kinect_2m_blocks",
+        ),
+    ];
+    for (p, name) in &cases {
+        let t = &p.tracker;
+        let (fg, graph, map) = (t.foreground(), t.graph(), t.geodesic());
+        let tau = t.measures().expect("calibrated").tau_m;
+        let k = t.block_camera();
+        let inv = (1.0 / k.fx as f32, 1.0 / k.fy as f32);
+        let mut scratch = ComponentScratch::new(fg.width * fg.height);
+        let mut out = Extremities::default();
+        g.throughput(Throughput::Elements(map.reached_beyond(tau).len() as u64));
+        for (split, what) in [(false, "extremities"), (true, "extremities_split")] {
+            g.bench_function(BenchmarkId::new(what, *name), |b| {
+                b.iter(|| {
+                    find_extremities(
+                        &t.config().landmarks,
+                        black_box(fg),
+                        graph,
+                        map,
+                        tau,
+                        inv,
+                        split,
+                        &mut scratch,
+                        &mut out,
+                    );
+                    assert!(out.len >= 3, "{name}: {} regions", out.len);
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
 fn ik(c: &mut Criterion) {
     use geoskel_core::ik::{IkConfig, IkSolver};
     use geoskel_core::skeleton::SkeletonModel;
@@ -342,6 +392,7 @@ criterion_group!(
     full_frame,
     median,
     graph_and_geodesic,
+    landmarks,
     ik,
     flow,
     host

@@ -224,6 +224,8 @@ pub struct ComponentScratch {
     carea: Vec<f32>,
     swept: Vec<u32>,
     sweep: u32,
+    /// The floods one direction at a time (the reference), not eight at once.
+    plain: bool,
 }
 
 impl ComponentScratch {
@@ -241,6 +243,7 @@ impl ComponentScratch {
             carea: vec![0.0; n],
             swept: vec![0; n],
             sweep: 0,
+            plain: false,
         }
     }
     fn next_sweep(&mut self) -> u32 {
@@ -337,59 +340,20 @@ pub fn find_extremities(
         if map.dist[s] <= tau || scratch.stamp[s] == pass {
             continue;
         }
-        // The flood over locals (the slices, the stack's top, the members' count):
-        // nothing it stores can be taken for the lengths it reads.
-        let (stamp, stack) = (&mut scratch.stamp[..], &mut scratch.stack[..]);
         scratch.members.clear();
-        let members = scratch.members.spare_capacity_mut();
-        let (depth, dist, masks) = (&fg.depth_m[..], &map.dist[..], graph.masks());
-        let offsets = graph.offsets;
-        stamp[s] = pass;
-        stack[0] = seed;
-        let (mut top, mut count) = (1usize, 0usize);
-        let mut area = 0.0f32;
-        // The farthest point overall, and the farthest interior one (all eight edges
-        // present): silhouette pixels carry the most noise, so the tip is taken among
-        // interior pixels where the region has any.
-        let (mut far, mut far_d) = (seed, f32::NEG_INFINITY);
-        let (mut ifar, mut ifar_d) = (seed, f32::NEG_INFINITY);
-        while top > 0 {
-            top -= 1;
-            let u = stack[top];
-            let ui = u as usize;
-            members[count].write(u);
-            count += 1;
-            area += pixel_area(depth[ui], inv_f.0, inv_f.1);
-            let du = dist[ui];
-            // (The edges' mask, not their weights: a byte a pixel.)
-            let edges = masks[ui];
-            if du > far_d || (du == far_d && u < far) {
-                far_d = du;
-                far = u;
-            }
-            if (du > ifar_d || (du == ifar_d && u < ifar))
-                && edges.count_ones() as usize >= config.tip_min_edges
-            {
-                ifar_d = du;
-                ifar = u;
-            }
-            // (The eight directions written out: constant bits and offsets.)
-            crate::graph::each_direction(|k: usize| {
-                if edges & (1 << k) == 0 {
-                    return;
-                }
-                let v = (ui as isize + offsets[k]) as usize;
-                if stamp[v] != pass && dist[v] > tau && dist[v].is_finite() {
-                    // (Each pixel is stamped once a pass: the stack holds them all.)
-                    stamp[v] = pass;
-                    stack[top] = v as u32;
-                    top += 1;
-                }
-            });
-        }
-        // SAFETY: the flood wrote the first `count` members (every pixel popped),
-        // within the capacity (each pixel at most once, `n` of them).
-        unsafe { scratch.members.set_len(count) };
+        let f = flood_region(
+            graph,
+            &fg.depth_m,
+            &map.dist,
+            seed,
+            pass,
+            tau,
+            inv_f,
+            config.tip_min_edges,
+            scratch,
+        );
+        let (area, mut far, mut far_d) = (f.area, f.far, f.far_d);
+        let (ifar, ifar_d) = (f.ifar, f.ifar_d);
         if area < config.min_area_m2 || far_d - tau < config.min_extent_m {
             continue;
         }
@@ -450,6 +414,334 @@ pub fn find_extremities(
         if split && config.split_prominence_m > 0.0 {
             split_peaks(config, fg, graph, map, tau, inv_f, scratch, out);
         }
+    }
+}
+
+/// What one region's flood found: its area, its farthest pixel and its farthest
+/// interior pixel (at least `tip_min_edges` edges), each with its distance (−∞
+/// where there is none), ties to the lower index.
+struct Flood {
+    area: f32,
+    far: u32,
+    far_d: f32,
+    ifar: u32,
+    ifar_d: f32,
+}
+
+/// The region beyond `tau` holding `seed`: the pixels joined to it by edges whose
+/// distance is finite and beyond `tau`, flooded depth first (each pixel's
+/// neighbours pushed in direction order) into `scratch.members`, stamped `pass`.
+/// With AVX2 a pixel's eight neighbours are tested at once ([`open_beyond8`]) and
+/// the flood reads its arrays unchecked; the plain loop (`scratch.plain`, without
+/// AVX2, or on images under 3 pixels wide) is the reference.
+#[allow(clippy::too_many_arguments)]
+fn flood_region(
+    graph: &Graph,
+    depth: &[f32],
+    dist: &[f32],
+    seed: u32,
+    pass: u32,
+    tau: f32,
+    inv_f: (f32, f32),
+    tip_min_edges: usize,
+    scratch: &mut ComponentScratch,
+) -> Flood {
+    #[cfg(target_arch = "x86_64")]
+    if !scratch.plain && graph.width >= 3 && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected; the width is at least 3.
+        return unsafe {
+            flood_region_avx2(
+                graph,
+                depth,
+                dist,
+                seed,
+                pass,
+                tau,
+                inv_f,
+                tip_min_edges,
+                scratch,
+            )
+        };
+    }
+    // SAFETY: CHECKED: every access is checked.
+    unsafe {
+        flood_with::<true>(
+            graph,
+            depth,
+            dist,
+            seed,
+            pass,
+            inv_f,
+            tip_min_edges,
+            scratch,
+            |s, u, e| open_beyond_plain(graph, dist, s, u, e, pass, tau),
+        )
+    }
+}
+
+/// The edges of `edges` (pixel `ui`'s) to pixels not stamped `pass` whose
+/// distance is finite and beyond `tau`, one direction at a time.
+#[inline(always)]
+fn open_beyond_plain(
+    graph: &Graph,
+    dist: &[f32],
+    stamp: &[u32],
+    ui: usize,
+    edges: u8,
+    pass: u32,
+    tau: f32,
+) -> u8 {
+    let mut open = 0u8;
+    // (The eight directions written out: constant bits and offsets.)
+    crate::graph::each_direction(|k: usize| {
+        if edges & (1 << k) == 0 {
+            return;
+        }
+        let v = (ui as isize + graph.offsets[k]) as usize;
+        if stamp[v] != pass && dist[v] > tau && dist[v].is_finite() {
+            open |= 1 << k;
+        }
+    });
+    open
+}
+
+/// [`flood_with`] unchecked, testing the neighbours eight at a time where all
+/// nine pixels' rows lie inside the arrays (one direction at a time elsewhere).
+///
+/// # Safety
+/// AVX2; `graph.width >= 3` (the eight neighbours are distinct pixels).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn flood_region_avx2(
+    graph: &Graph,
+    depth: &[f32],
+    dist: &[f32],
+    seed: u32,
+    pass: u32,
+    tau: f32,
+    inv_f: (f32, f32),
+    tip_min_edges: usize,
+    scratch: &mut ComponentScratch,
+) -> Flood {
+    let w = graph.width;
+    let n = dist.len().min(scratch.stamp.len());
+    // u − w − 1 ≥ 0 and u + w + 2 < n: u − (w + 1) < n − 2w − 3.
+    let span = n.saturating_sub(2 * w + 3);
+    let open = |s: &[u32], u: usize, e: u8| {
+        if e == 0 {
+            0
+        } else if u.wrapping_sub(w + 1) < span {
+            // SAFETY: AVX2 (this function's); the rows u − w − 1 ..= u + w + 2 lie
+            // inside both arrays, checked just above.
+            unsafe { open_beyond8(s.as_ptr(), dist.as_ptr(), u - w - 1, w, pass, tau) & e }
+        } else {
+            open_beyond_plain(graph, dist, s, u, e, pass, tau)
+        }
+    };
+    // SAFETY: `open` names only neighbours inside `stamp`, not stamped `pass`
+    // (both tests read them there); the width (≥ 3) makes the eight distinct.
+    unsafe {
+        flood_with::<false>(
+            graph,
+            depth,
+            dist,
+            seed,
+            pass,
+            inv_f,
+            tip_min_edges,
+            scratch,
+            open,
+        )
+    }
+}
+
+/// Where directions 0–2 and 5–7 are among the bits of `_mm256_movemask_ps` over
+/// the rows above (bits 0–2) and below (bits 4–6): a byte of those directions.
+const ROWS_02: [u8; 256] = {
+    let mut t = [0u8; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = ((i & 7) | ((i & 0x70) << 1)) as u8;
+        i += 1;
+    }
+    t
+};
+
+/// Directions 3 and 4 from bits 0 and 2 of `_mm_movemask_ps` over the pixel's
+/// row from the column left of it.
+const ROW_1: [u8; 16] = {
+    let mut t = [0u8; 16];
+    let mut i = 0;
+    while i < 16 {
+        t[i] = (((i & 1) << 3) | ((i & 4) << 2)) as u8;
+        i += 1;
+    }
+    t
+};
+
+/// [`open_beyond_plain`] for all eight neighbours at once (before the edges' mask):
+/// the stamps and distances of the rows above and below in one register, the
+/// pixel's row in another, four lanes each from the column left of it.
+///
+/// # Safety
+/// AVX2; `stamp` and `dist` readable at `base ..= base + 2 w + 3`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn open_beyond8(
+    stamp: *const u32,
+    dist: *const f32,
+    base: usize,
+    w: usize,
+    pass: u32,
+    tau: f32,
+) -> u8 {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX2 and the four values at base, base + w and base + 2w readable
+    // (the caller's contract); unaligned loads.
+    unsafe {
+        let p = _mm256_set1_epi32(pass as i32);
+        let (t, inf) = (_mm256_set1_ps(tau), _mm256_set1_ps(f32::INFINITY));
+        // tau < d < ∞ (ordered: false for NaN), as `d > tau && d.is_finite()`.
+        let s02 = _mm256_loadu2_m128i(
+            stamp.add(base + 2 * w) as *const __m128i,
+            stamp.add(base) as *const __m128i,
+        );
+        let d02 = _mm256_loadu2_m128(dist.add(base + 2 * w), dist.add(base));
+        let ok02 = _mm256_andnot_ps(
+            _mm256_castsi256_ps(_mm256_cmpeq_epi32(s02, p)),
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(d02, t),
+                _mm256_cmp_ps::<_CMP_LT_OQ>(d02, inf),
+            ),
+        );
+        let s1 = _mm_loadu_si128(stamp.add(base + w) as *const __m128i);
+        let d1 = _mm_loadu_ps(dist.add(base + w));
+        let ok1 = _mm_andnot_ps(
+            _mm_castsi128_ps(_mm_cmpeq_epi32(s1, _mm256_castsi256_si128(p))),
+            _mm_and_ps(
+                _mm_cmp_ps::<_CMP_GT_OQ>(d1, _mm256_castps256_ps128(t)),
+                _mm_cmp_ps::<_CMP_LT_OQ>(d1, _mm256_castps256_ps128(inf)),
+            ),
+        );
+        let a = _mm256_movemask_ps(ok02) as usize;
+        let b = _mm_movemask_ps(ok1) as usize;
+        // (Both within the tables: 8 and 4 bits.)
+        *ROWS_02.get_unchecked(a) | *ROW_1.get_unchecked(b)
+    }
+}
+
+/// The flood of [`flood_region`], with `open(stamp, u, edges)` giving the edges
+/// of pixel `u` to push. `CHECKED` false reads and writes the arrays unchecked.
+///
+/// # Safety
+/// With `CHECKED` false: every direction `open` returns names a pixel inside
+/// `stamp` not stamped `pass`, and the eight neighbours of a pixel are distinct.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn flood_with<const CHECKED: bool>(
+    graph: &Graph,
+    depth: &[f32],
+    dist: &[f32],
+    seed: u32,
+    pass: u32,
+    inv_f: (f32, f32),
+    tip_min_edges: usize,
+    scratch: &mut ComponentScratch,
+    mut open: impl FnMut(&[u32], usize, u8) -> u8,
+) -> Flood {
+    // The flood over locals (the slices, the stack's top, the members' count):
+    // nothing it stores can be taken for the lengths it reads.
+    let (stamp, stack) = (&mut scratch.stamp[..], &mut scratch.stack[..]);
+    let members = scratch.members.spare_capacity_mut();
+    let (masks, offsets) = (graph.masks(), graph.offsets);
+    let n = stamp.len();
+    // Every array holds the `n` pixels (checked once: the accesses below are not,
+    // without CHECKED).
+    assert!(
+        stack.len() >= n
+            && members.len() >= n
+            && depth.len() >= n
+            && dist.len() >= n
+            && masks.len() >= n
+    );
+    let s = seed as usize;
+    stamp[s] = pass;
+    stack[0] = seed;
+    let (mut top, mut count) = (1usize, 0usize);
+    let mut area = 0.0f32;
+    // The farthest point overall, and the farthest interior one (all eight edges
+    // present): silhouette pixels carry the most noise, so the tip is taken among
+    // interior pixels where the region has any.
+    let (mut far, mut far_d) = (seed, f32::NEG_INFINITY);
+    let (mut ifar, mut ifar_d) = (seed, f32::NEG_INFINITY);
+    // SAFETY (unchecked, without CHECKED): every pixel on the stack is the seed
+    // (checked just above) or a neighbour `open` returned, inside `stamp` (n
+    // pixels, as every array here); each is pushed once, stamped as it is (the
+    // neighbours distinct and unstamped when returned), so `top` and `count`
+    // stay within n.
+    macro_rules! at {
+        ($a:expr, $i:expr) => {
+            if CHECKED {
+                $a[$i]
+            } else {
+                *unsafe { $a.get_unchecked($i) }
+            }
+        };
+    }
+    while top > 0 {
+        top -= 1;
+        let u = at!(stack, top);
+        let ui = u as usize;
+        if CHECKED {
+            members[count].write(u);
+        } else {
+            unsafe { members.get_unchecked_mut(count) }.write(u);
+        }
+        count += 1;
+        area += pixel_area(at!(depth, ui), inv_f.0, inv_f.1);
+        let du = at!(dist, ui);
+        // (The edges' mask, not their weights: a byte a pixel.)
+        let edges = at!(masks, ui);
+        // (`>=` first: most pixels are not the farthest so far.)
+        if du >= far_d && (du > far_d || u < far) {
+            far_d = du;
+            far = u;
+        }
+        if du >= ifar_d && (du > ifar_d || u < ifar) && edges.count_ones() as usize >= tip_min_edges
+        {
+            ifar_d = du;
+            ifar = u;
+        }
+        // Pushed in direction order. (Each pixel is stamped once a pass: the stack
+        // holds them all.)
+        let mut m = open(stamp, ui, edges);
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let v = (ui as isize + offsets[k]) as usize;
+            if CHECKED {
+                stamp[v] = pass;
+                stack[top] = v as u32;
+            } else {
+                unsafe {
+                    *stamp.get_unchecked_mut(v) = pass;
+                    *stack.get_unchecked_mut(top) = v as u32;
+                }
+            }
+            top += 1;
+        }
+    }
+    // SAFETY: the flood wrote the first `count` members (every pixel popped),
+    // within the capacity (each pixel at most once, `n` of them).
+    unsafe { scratch.members.set_len(count) };
+    Flood {
+        area,
+        far,
+        far_d,
+        ifar,
+        ifar_d,
     }
 }
 
@@ -1193,6 +1485,74 @@ mod tests {
     }
 
     proptest::proptest! {
+        /// The regions beyond τ flooded eight neighbours at a time, unchecked, are
+        /// the plain flood's bit for bit: the same candidates (tips, areas, bases,
+        /// split peaks) and the same pixels in the same order, on blobs up to the
+        /// image's border (its outer ring is never foreground), with distances
+        /// unreached, NaN or exactly τ.
+        #[test]
+        fn fast_flood_matches_the_plain_one(w in 3usize..60, h in 3usize..40,
+                                            seed in proptest::prelude::any::<u64>(),
+                                            frac in 0.0f32..1.0,
+                                            split in proptest::prelude::any::<bool>()) {
+            let mut s = seed | 1;
+            let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let f = 300.0f32;
+            let mut fg = Foreground::new(w, h);
+            let dense = 2 + rnd() % 8;
+            for i in 0..w * h {
+                let (x, y) = (i % w, i / w);
+                if x > 0 && y > 0 && x + 1 < w && y + 1 < h && rnd() % 10 < dense {
+                    let (x, y) = (x as f32, y as f32);
+                    let z = 2.0 + (rnd() % 64) as f32 * 0.002;
+                    fg.depth_m[i] = z;
+                    fg.points[i] = [(x - 20.5) * z / f, (y - 20.5) * z / f, z];
+                    fg.count += 1;
+                }
+            }
+            fg.roi = Roi { x0: 0, y0: 0, x1: w, y1: h };
+            let mut g = Graph::new(w, h);
+            build_graph(&GraphConfig::default(), &fg, 1.0 / f, &mut g);
+            let src = (0..w * h).find(|&i| fg.depth_m[i] > 0.0).unwrap_or(0);
+            let mut heap = RadixHeap::new(w * h);
+            let mut map = GeodesicMap::new(w * h);
+            geodesic_grid(&g, src, &mut heap, &mut map);
+            let top = map.reached().iter().map(|&i| map.dist[i as usize])
+                .fold(0.0f32, f32::max);
+            let tau = frac * top;
+            for i in 0..w * h {
+                match rnd() % 17 {
+                    0 => map.dist[i] = f32::NAN,
+                    1 => map.dist[i] = f32::INFINITY,
+                    2 => map.dist[i] = tau,
+                    _ => {}
+                }
+            }
+            let config = LandmarkConfig {
+                min_area_m2: 1e-6,
+                min_extent_m: 0.0,
+                split_prominence_m: 0.01,
+                ..LandmarkConfig::default()
+            };
+            let run = |plain: bool| {
+                let mut scratch = ComponentScratch::new(w * h);
+                scratch.plain = plain;
+                let mut out = Extremities::default();
+                // Twice: the second call's passes start from the first's stamps.
+                for _ in 0..2 {
+                    find_extremities(&config, &fg, &g, &map, tau, (1.0 / f, 1.0 / f), split,
+                                     &mut scratch, &mut out);
+                }
+                let regions: Vec<Vec<u32>> = out.as_slice().iter()
+                    .map(|e| scratch.region(e, &g, &map).map(<[u32]>::to_vec).unwrap_or_default())
+                    .collect();
+                (format!("{:?}", out.as_slice()), regions, scratch.members.to_vec())
+            };
+            let fast = run(false);
+            let plain = run(true);
+            proptest::prop_assert_eq!(fast, plain);
+        }
+
         /// The torso's moments summed with eight-pixel tests and lane-wise sums
         /// equal the scalar sums bit for bit (regions of any width, distances
         /// beyond the limit, unreached or NaN, pixels off the foreground).

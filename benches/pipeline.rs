@@ -137,16 +137,16 @@ fn median(c: &mut Criterion) {
     g.finish();
 }
 
-fn graph_and_geodesic(c: &mut Criterion) {
+/// The frames the stage benchmarks run on, each tracked once: both profiles'
+/// waving person, and the Kinect one at 2 m (the 50,000-node frame: about
+/// 48,000 foreground pixels); and that frame as 2×2 blocks (`_blocks`,
+/// `preprocess.max_width` 400: about 12,000 nodes).
+fn stage_cases() -> [(geoskel_benches::Prepared, &'static str); 4] {
     use geoskel_benches::{blocks, prepare_scene, prepare_scene_with};
     use geoskel_core::synth::{BodyShape, Motion, Scene};
-    let mut g = c.benchmark_group("geodesic");
-    // Both profiles' waving person, and the Kinect one at 2 m (the issue's
-    // 50,000-node frame: about 48,000 foreground pixels); and that frame as 2×2
-    // blocks (`_blocks`, `preprocess.max_width` 400: about 12,000 nodes).
     let mut near = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
     near.distance_m = 2.0;
-    let cases = [
+    [
         (prepare(CameraProfile::Kinect, 1), "kinect"),
         (prepare(CameraProfile::TimeOfFlight, 1), "tof"),
         (prepare_scene(near.clone(), 1), "kinect_2m"),
@@ -154,7 +154,12 @@ fn graph_and_geodesic(c: &mut Criterion) {
             prepare_scene_with(near, 1, blocks(CameraProfile::Kinect)),
             "kinect_2m_blocks",
         ),
-    ];
+    ]
+}
+
+fn graph_and_geodesic(c: &mut Criterion) {
+    let mut g = c.benchmark_group("geodesic");
+    let cases = stage_cases();
     for (p, name) in &cases {
         let t = &p.tracker;
         let fg = t.foreground();
@@ -192,21 +197,9 @@ fn graph_and_geodesic(c: &mut Criterion) {
 /// own graph and distances of the frame just tracked (the regions' floods, tips
 /// and areas), plain and with the peaks of shared regions split off.
 fn landmarks(c: &mut Criterion) {
-    use geoskel_benches::{blocks, prepare_scene, prepare_scene_with};
     use geoskel_core::landmarks::{find_extremities, ComponentScratch, Extremities};
-    use geoskel_core::synth::{BodyShape, Motion, Scene};
     let mut g = c.benchmark_group("landmarks");
-    let mut near = Scene::new(CameraProfile::Kinect, BodyShape::AVERAGE, Motion::Wave);
-    near.distance_m = 2.0;
-    let cases = [
-        (prepare(CameraProfile::Kinect, 1), "kinect"),
-        (prepare(CameraProfile::TimeOfFlight, 1), "tof"),
-        (prepare_scene(near.clone(), 1), "kinect_2m"),
-        (
-            prepare_scene_with(near, 1, blocks(CameraProfile::Kinect)),
-            "kinect_2m_blocks",
-        ),
-    ];
+    let cases = stage_cases();
     for (p, name) in &cases {
         let t = &p.tracker;
         let (fg, graph, map) = (t.foreground(), t.graph(), t.geodesic());

@@ -505,6 +505,17 @@ fn positive_span(z: &[f32]) -> Option<(usize, usize)> {
     Some((a, z.iter().rposition(|&v| v > 0.0).map_or(a, |b| b) + 1))
 }
 
+/// [`positive_span`], eight depths at a time where the processor has AVX2.
+#[inline]
+pub(crate) fn positive_span_fast(z: &[f32]) -> Option<(usize, usize)> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (just checked).
+        return unsafe { positive_span_avx2(z) };
+    }
+    positive_span(z)
+}
+
 /// [`positive_span`] eight depths at a time (one comparison and mask per eight,
 /// from each end).
 ///

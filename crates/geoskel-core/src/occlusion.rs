@@ -180,6 +180,92 @@ pub fn gray_into(
     source
 }
 
+/// A gray image kept from frame to frame: [`gray_into`]'s values inside each
+/// frame's region, written sparsely where there is no intensity (the foreground
+/// depth on a background of 1). `painted[y]` holds the columns `[a, b)` of row `y`
+/// that may hold other than 1 (`(0, 0)` none); every pixel outside them is 1, so a
+/// depth image needs only its rows' foreground spans written (and the last image's
+/// spans set back to 1), not the region widened by the flow's margin. Inside
+/// `roi` the image equals [`gray_into`]'s, bit for bit; outside it, 1 or what an
+/// earlier frame left (as there).
+#[derive(Debug, Clone)]
+pub struct GrayImage {
+    /// The image, `width × height`, 0..1.
+    pub values: Vec<f32>,
+    painted: Vec<(u32, u32)>,
+    width: usize,
+}
+
+impl GrayImage {
+    /// An image of 1 everywhere.
+    pub fn new(width: usize, height: usize) -> Self {
+        GrayImage {
+            values: vec![1.0; width * height],
+            painted: vec![(0, 0); height],
+            width,
+        }
+    }
+
+    /// [`gray_into`] for this frame (`fg` of this image's size, `roi` inside it).
+    pub fn write(
+        &mut self,
+        intensity: Option<Intensity<'_>>,
+        fg: &Foreground,
+        roi: Roi,
+        scale16: &mut Option<f32>,
+        depth_weight: f32,
+    ) -> FlowSource {
+        let w = self.width;
+        assert!(
+            fg.width == w && fg.height == self.painted.len(),
+            "gray image size"
+        );
+        if intensity.is_some() {
+            let source = gray_into(intensity, fg, roi, scale16, depth_weight, &mut self.values);
+            for p in &mut self.painted[roi.y0..roi.y1] {
+                *p = if p.0 < p.1 {
+                    (p.0.min(roi.x0 as u32), p.1.max(roi.x1 as u32))
+                } else {
+                    (roi.x0 as u32, roi.x1 as u32)
+                };
+            }
+            return source;
+        }
+        // Each row's span from its first to its last foreground pixel (all of them
+        // inside the foreground's box) written as `gray_into` writes them, and
+        // what the last image left outside it set back to 1.
+        let f = fg.roi.intersection(&roi);
+        for (y, p) in self.painted.iter_mut().enumerate() {
+            let span = if (f.y0..f.y1).contains(&y) {
+                crate::graph::positive_span_fast(&fg.depth_m[y * w + f.x0..y * w + f.x1])
+                    .map(|(a, b)| (f.x0 + a, f.x0 + b))
+            } else {
+                None
+            };
+            let (a, b) = span.unwrap_or((0, 0));
+            if a < b {
+                let r = y * w + a..y * w + b;
+                for (o, &d) in self.values[r.clone()].iter_mut().zip(&fg.depth_m[r]) {
+                    *o = if d > 0.0 { (0.25 * d).min(1.0) } else { 1.0 };
+                }
+            }
+            let (a0, b0) = (p.0 as usize, p.1 as usize);
+            if a0 < b0 {
+                let row = &mut self.values[y * w..y * w + w];
+                if a < b {
+                    // The old span's parts left and right of the new one.
+                    row[a0..b0.min(a).max(a0)].fill(1.0);
+                    row[a0.max(b).min(b0)..b0].fill(1.0);
+                } else {
+                    row[a0..b0].fill(1.0);
+                }
+            }
+            *p = (a as u32, b as u32);
+        }
+        FlowSource::Depth
+    }
+}
+
 fn gray_only(
     intensity: Option<Intensity<'_>>,
     fg: &Foreground,
@@ -1354,6 +1440,62 @@ mod tests {
     fn pixel_of_reference(x: f32, n: usize) -> Option<usize> {
         let s = x.round();
         (s >= 0.0 && s < n as f32).then_some(s as usize)
+    }
+
+    proptest! {
+        /// The kept gray image holds [`gray_into`]'s values, bit for bit, inside
+        /// each frame's region, over sequences of frames whose foreground moves,
+        /// grows and shrinks (rows without any, holes inside a row's span), with
+        /// and without an intensity image between them.
+        #[test]
+        fn kept_gray_image_matches_gray_into(seed in any::<u64>(), w in 3usize..40,
+                                             h in 3usize..30, frames in 1usize..8) {
+            let mut rnd = {
+                let mut s = seed | 1;
+                move || {
+                    s ^= s << 13;
+                    s ^= s >> 7;
+                    s ^= s << 17;
+                    s
+                }
+            };
+            let mut kept = GrayImage::new(w, h);
+            let mut plain = vec![0.5f32; w * h];
+            let (mut s16a, mut s16b) = (None, None);
+            for _ in 0..frames {
+                let mut fg = Foreground::new(w, h);
+                let (x0, y0) = ((rnd() % w as u64) as usize, (rnd() % h as u64) as usize);
+                let x1 = x0 + 1 + (rnd() % (w - x0) as u64) as usize;
+                let y1 = y0 + 1 + (rnd() % (h - y0) as u64) as usize;
+                let (mut bx, mut by) = ((usize::MAX, usize::MAX), (0, 0));
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        if rnd() % 3 != 0 {
+                            fg.depth_m[y * w + x] = 0.5 + (rnd() % 5000) as f32 * 1e-3;
+                            bx = (bx.0.min(x), bx.1.min(y));
+                            by = (by.0.max(x + 1), by.1.max(y + 1));
+                        }
+                    }
+                }
+                if by.0 == 0 {
+                    continue;
+                }
+                fg.roi = Roi { x0: bx.0, y0: bx.1, x1: by.0, y1: by.1 };
+                let roi = fg.roi.expanded((rnd() % 4) as usize, w, h);
+                let g8: Vec<u8> = (0..w * h).map(|_| rnd() as u8).collect();
+                let intensity = (rnd() % 4 == 0).then_some(Intensity::Gray8(&g8));
+                let a = kept.write(intensity, &fg, roi, &mut s16a, 0.0);
+                let b = gray_into(intensity, &fg, roi, &mut s16b, 0.0, &mut plain);
+                prop_assert_eq!(a, b);
+                for y in roi.y0..roi.y1 {
+                    for x in roi.x0..roi.x1 {
+                        let i = y * w + x;
+                        prop_assert_eq!(kept.values[i].to_bits(), plain[i].to_bits(),
+                                        "pixel ({}, {})", x, y);
+                    }
+                }
+            }
+        }
     }
 
     proptest! {

@@ -16,7 +16,7 @@ use crate::landmarks::{
     assign_labels, find_extremities, section_centroid, split_found, walk_to, within_reach,
     ComponentScratch, Extremities, LabelTracks, LandmarkConfig,
 };
-use crate::occlusion::{gray_into, FlowSource, OcclusionConfig, SegmentMaps};
+use crate::occlusion::{FlowSource, GrayImage, OcclusionConfig, SegmentMaps};
 use crate::pose::{joint, Landmark, Pose, TrackState, MAX_DOFS, PRIMARY};
 use crate::preprocess::{Foreground, Preprocess, PreprocessConfig, Roi};
 use crate::skeleton::SkeletonModel;
@@ -300,8 +300,8 @@ pub struct Tracker {
     q_prev: Vec<f64>,
     kin_scratch: crate::skeleton::Kinematics,
     fit_ready: bool,
-    gray_prev: Vec<f32>,
-    gray_cur: Vec<f32>,
+    gray_prev: GrayImage,
+    gray_cur: GrayImage,
     gray_roi_prev: Roi,
     gray_roi_cur: Roi,
     source_prev: FlowSource,
@@ -507,8 +507,8 @@ impl Tracker {
             q_prev: vec![0.0; d],
             kin_scratch,
             fit_ready: false,
-            gray_prev: vec![0.0; n],
-            gray_cur: vec![0.0; n],
+            gray_prev: GrayImage::new(w, h),
+            gray_cur: GrayImage::new(w, h),
             gray_roi_prev: Roi::default(),
             gray_roi_cur: Roi::default(),
             source_prev: FlowSource::None,
@@ -705,13 +705,12 @@ impl Tracker {
             let (w, h) = (self.fg.width, self.fg.height);
             let m = self.margin_px();
             let roi = self.fg.roi.expanded(m, w, h);
-            self.source_cur = gray_into(
+            self.source_cur = self.gray_cur.write(
                 intensity,
                 &self.fg,
                 roi,
                 &mut self.scale16,
                 self.config.occlusion.depth_weight,
-                &mut self.gray_cur,
             );
             self.gray_roi_cur = roi;
         } else {
@@ -1504,8 +1503,8 @@ impl Tracker {
         }
         self.pyramid.compute(
             &self.config.occlusion.flow,
-            &self.gray_prev,
-            &self.gray_cur,
+            &self.gray_prev.values,
+            &self.gray_cur.values,
             roi,
         );
         self.flow_frames += 1;

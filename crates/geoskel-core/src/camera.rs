@@ -143,6 +143,19 @@ pub struct Projection {
 }
 
 impl Projection {
+    /// The projection of focal length `f` pixels (both axes) and principal point
+    /// `(cx, cy)`.
+    pub fn pinhole(f: f32, cx: f32, cy: f32) -> Projection {
+        Projection {
+            inv_fx: 1.0 / f,
+            inv_fy: 1.0 / f,
+            fx: f,
+            fy: f,
+            cx,
+            cy,
+        }
+    }
+
     /// The camera-frame point of pixel `(u, v)` at depth `z` metres.
     #[inline]
     pub fn camera_from_pixel(&self, u: f32, v: f32, z: f32) -> [f32; 3] {

@@ -6,6 +6,7 @@
 //! neighbour `k` ([`NEIGHBOURS`]) or [`NO_EDGE`]. Edges are symmetric:
 //! `weights[i][k] == weights[j][7 - k]` for `j` the `k`-th neighbour of `i`.
 
+use crate::camera::Projection;
 use crate::preprocess::{Foreground, Roi};
 
 /// Weight of a missing edge.
@@ -459,42 +460,72 @@ unsafe fn transpose8(rows: [&[f32]; 8], out: &mut [[f32; 8]], masks: &mut [u8]) 
     }
 }
 
-/// The x and y of `pts` into `xs` and `ys` (as long), eight points at a time: three
-/// 8-wide loads, two blends and a lane permutation each (copies, bit for bit).
-/// Returns how many points it copied (a multiple of eight; the rest are the
-/// caller's).
+/// The camera-frame x and y of row `y`'s pixels `x0 .. x0 + zs.len()` at depths
+/// `zs` into `xs` and `ys` (as long), eight at a time: [`Projection`]'s
+/// `camera_from_pixel` operations in the same order, so its bits. Returns how many
+/// it wrote (a multiple of eight; the rest are the caller's, [`back_project`]).
 ///
 /// # Safety
-/// The processor has AVX2.
+/// The processor has AVX2; `x0 + zs.len()` fits an `i32`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn deinterleave_xy(pts: &[[f32; 3]], xs: &mut [f32], ys: &mut [f32]) -> usize {
+unsafe fn back_project_avx2(
+    proj: &Projection,
+    (x0, y): (usize, usize),
+    zs: &[f32],
+    xs: &mut [f32],
+    ys: &mut [f32],
+) -> usize {
     use std::arch::x86_64::*;
-    let n = pts.len().min(xs.len()).min(ys.len()) / 8 * 8;
-    // Eight points are x0 y0 z0 x1 | y1 z1 x2 y2 (v0), z2 x3 y3 z3 | x4 y4 z4 x5
-    // (v1), y5 z5 x6 y6 | z6 x7 y7 z7 (v2): the x from v0 at 0, 3, 6, from v1 at
-    // 1, 4, 7 and from v2 at 2, 5 give x0 x3 x6 x1 x4 x7 x2 x5; the y likewise
-    // y5 y0 y3 y6 y1 y4 y7 y2.
-    // SAFETY: AVX2 (the caller's contract); the loads read pts[i..i + 8] (24
-    // floats) and the stores write xs[i..i + 8], ys[i..i + 8], with i + 8 <= n.
+    let n = zs.len().min(xs.len()).min(ys.len()) / 8 * 8;
+    // SAFETY: AVX2 (the caller's contract); the loads read zs[i..i + 8] and the
+    // stores write xs[i..i + 8], ys[i..i + 8], with i + 8 <= n.
     unsafe {
-        let xi = _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5);
-        let yi = _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6);
+        let (cx, ifx, ify) = (
+            _mm256_set1_ps(proj.cx),
+            _mm256_set1_ps(proj.inv_fx),
+            _mm256_set1_ps(proj.inv_fy),
+        );
+        let vy = _mm256_set1_ps(y as f32 - proj.cy);
+        let mut col = _mm256_add_epi32(
+            _mm256_set1_epi32(x0 as i32),
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        );
         let mut i = 0;
         while i < n {
-            let p = pts.as_ptr().add(i) as *const f32;
-            let v0 = _mm256_loadu_ps(p);
-            let v1 = _mm256_loadu_ps(p.add(8));
-            let v2 = _mm256_loadu_ps(p.add(16));
-            let x = _mm256_blend_ps::<0b0010_0100>(_mm256_blend_ps::<0b1001_0010>(v0, v1), v2);
-            let y = _mm256_blend_ps::<0b0100_1001>(_mm256_blend_ps::<0b0010_0100>(v0, v1), v2);
-            _mm256_storeu_ps(xs.as_mut_ptr().add(i), _mm256_permutevar8x32_ps(x, xi));
-            _mm256_storeu_ps(ys.as_mut_ptr().add(i), _mm256_permutevar8x32_ps(y, yi));
+            let z = _mm256_loadu_ps(zs.as_ptr().add(i));
+            let x = _mm256_mul_ps(
+                _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(col), cx), z),
+                ifx,
+            );
+            _mm256_storeu_ps(xs.as_mut_ptr().add(i), x);
+            _mm256_storeu_ps(
+                ys.as_mut_ptr().add(i),
+                _mm256_mul_ps(_mm256_mul_ps(vy, z), ify),
+            );
+            col = _mm256_add_epi32(col, _mm256_set1_epi32(8));
             i += 8;
         }
     }
     n
+}
+
+/// The plain [`back_project_avx2`] from its `from`-th pixel on.
+#[inline(always)]
+fn back_project(
+    proj: &Projection,
+    (x0, y): (usize, usize),
+    zs: &[f32],
+    xs: &mut [f32],
+    ys: &mut [f32],
+    from: usize,
+) {
+    for (j, &z) in zs.iter().enumerate().skip(from) {
+        let p = proj.camera_from_pixel((x0 + j) as f32, y as f32, z);
+        xs[j] = p[0];
+        ys[j] = p[1];
+    }
 }
 
 /// The first index of `z` holding a positive depth and one past the last, `None`
@@ -592,22 +623,20 @@ fn build_graph_impl<const AVX2: bool>(
     // width is never read, and keeps what earlier rows left).
     let load = |dst: &mut [Vec<f32>; 3], y: usize, (lo, hi): (usize, usize)| {
         let at = y * w + x0 - 1;
-        let pts = &fg.points[at + lo..at + hi];
         let zs = &fg.depth_m[at + lo..at + hi];
         let [dx, dy, dz] = dst;
-        // Non-foreground pixels get z = 0 (their points are stale).
+        // Non-foreground pixels get z = 0 (and x = y = 0).
         dz[lo..hi].copy_from_slice(zs);
+        let (dx, dy) = (&mut dx[lo..hi], &mut dy[lo..hi]);
+        let first = (x0 - 1 + lo, y);
         let mut from = 0;
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
             // SAFETY: compiled for AVX2 only when the caller checked the processor
-            // (`build_graph_avx2`).
-            from = unsafe { deinterleave_xy(pts, &mut dx[lo..hi], &mut dy[lo..hi]) };
+            // (`build_graph_avx2`); columns are below the frame's width, an i32.
+            from = unsafe { back_project_avx2(&fg.proj, first, zs, dx, dy) };
         }
-        for (j, p) in (lo + from..hi).zip(&pts[from..]) {
-            dx[j] = p[0];
-            dy[j] = p[1];
-        }
+        back_project(&fg.proj, first, zs, dx, dy, from);
     };
     // Row y's run from its first to its last foreground pixel, `[a, b)` in j (the
     // region's box is several times the person's area: arms out, legs apart).
@@ -785,14 +814,14 @@ pub fn build_graph_reference(config: &GraphConfig, fg: &Foreground, inv_f: f32, 
             if !fg.is_fg(i) {
                 continue;
             }
-            let p = fg.points[i];
+            let p = fg.point_at(x, y);
             let zi = fg.depth_m[i];
             let mut ws = [NO_EDGE; 8];
             for k in 0..8 {
                 let j = (i as isize + graph.offsets[k]) as usize;
                 let zj = fg.depth_m[j];
                 if zj > 0.0 {
-                    let d = dist3(p, fg.points[j]);
+                    let d = dist3(p, fg.point(j));
                     if d < config.delta_at(zi, zj, inv_f) {
                         ws[k] = d;
                         edges += 1;
@@ -828,7 +857,7 @@ mod tests {
                 cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0 };
             let cfg = PreprocessConfig { median: crate::preprocess::MedianKernel::Off, ..Default::default() };
             let pre = Preprocess::new(cfg, w, h, 0.001, k.projection(), None);
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, k.projection());
             let (mut g, mut r) = (Graph::new(w, h), Graph::new(w, h));
             let cfg = GraphConfig::default();
             let mut s = seed | 1;
@@ -879,21 +908,31 @@ mod tests {
             prop_assert_eq!(positive_span(&z), first.zip(last).map(|(a, b)| (a, b + 1)));
         }
 
-        /// The eight-at-a-time copy of the points' x and y is the plain one, bit
-        /// for bit, on every length (the tail left to the caller).
+        /// The eight-at-a-time back-projection is the plain one and the
+        /// foreground's own points, bit for bit, on every length and offset
+        /// (the tail left to the caller).
         #[test]
-        fn deinterleave_matches_plain(pts in proptest::collection::vec(
-            proptest::array::uniform3(any::<u32>().prop_map(f32::from_bits)), 0..40)) {
+        fn back_projection_matches_plain(zs in proptest::collection::vec(
+            prop_oneof![Just(0.0f32), 0.3f32..9.0, any::<u32>().prop_map(f32::from_bits)], 0..40),
+            x0 in 0usize..600, y in 0usize..480, f in 100.0f32..1200.0,
+            cx in 0.0f32..640.0, cy in 0.0f32..480.0) {
+            let proj = Projection::pinhole(f, cx, cy);
+            let n = zs.len();
+            let (mut xs, mut ys) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+            let mut from = 0;
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
-                let (mut xs, mut ys) = (vec![0.0f32; pts.len()], vec![0.0f32; pts.len()]);
-                // SAFETY: the processor has AVX2 (just checked).
-                let done = unsafe { deinterleave_xy(&pts, &mut xs, &mut ys) };
-                prop_assert_eq!(done, pts.len() / 8 * 8);
-                for (i, p) in pts[..done].iter().enumerate() {
-                    prop_assert_eq!(xs[i].to_bits(), p[0].to_bits());
-                    prop_assert_eq!(ys[i].to_bits(), p[1].to_bits());
-                }
+                // SAFETY: the processor has AVX2 (just checked); columns < 640.
+                from = unsafe { back_project_avx2(&proj, (x0, y), &zs, &mut xs, &mut ys) };
+                prop_assert_eq!(from, n / 8 * 8);
+            }
+            back_project(&proj, (x0, y), &zs, &mut xs, &mut ys, from);
+            let mut fg = Foreground::new(x0 + n.max(1), y + 1, proj);
+            fg.depth_m[y * fg.width + x0..][..n].copy_from_slice(&zs);
+            for j in 0..n {
+                let p = fg.point_at(x0 + j, y);
+                prop_assert_eq!(xs[j].to_bits(), p[0].to_bits(), "x of {}", j);
+                prop_assert_eq!(ys[j].to_bits(), p[1].to_bits(), "y of {}", j);
             }
         }
 
@@ -910,7 +949,7 @@ mod tests {
             }).collect();
             let cfg = PreprocessConfig { median: crate::preprocess::MedianKernel::Off, ..Default::default() };
             let pre = Preprocess::new(cfg, w, h, 0.001, k.projection(), None);
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, k.projection());
             pre.run(&depth, &mut fg);
             let mut g = Graph::new(w, h);
             let cfg = GraphConfig { delta_m: delta, delta_px, ..Default::default() };
@@ -922,7 +961,7 @@ mod tests {
                     let (ax, ay, bx, by) = (a % w, a / w, b % w, b / w);
                     let cheb = ax.abs_diff(bx).max(ay.abs_diff(by));
                     let expect = if a != b && cheb <= 1 && fg.is_fg(a) && fg.is_fg(b) {
-                        let d = dist3(fg.points[a], fg.points[b]);
+                        let d = dist3(fg.point(a), fg.point(b));
                         (d < cfg.delta_at(fg.depth_m[a], fg.depth_m[b], inv_f)).then_some(d)
                     } else { None };
                     if cheb == 1 && fg.is_fg(a) {

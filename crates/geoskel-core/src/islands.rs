@@ -202,13 +202,13 @@ impl Islands {
                             }
                         }
                         let z = fg.depth_m[p];
+                        let (px, py) = cols.xy(p);
                         if hinting {
-                            let q = fg.points[p];
+                            let q = fg.point_at(px, py);
                             moments.add([q[0] as f64, q[1] as f64, q[2] as f64]);
                         }
                         area += z * z * pixel_area;
                         zmin = zmin.min(z);
-                        let (px, py) = cols.xy(p);
                         bbox.x0 = bbox.x0.min(px);
                         bbox.x1 = bbox.x1.max(px + 1);
                         bbox.y0 = bbox.y0.min(py);
@@ -454,7 +454,7 @@ impl Islands {
         let apart2 = ANCHOR_APART_M * ANCHOR_APART_M;
         for &(a, b, d2) in &self.pairs {
             let d = d2.sqrt();
-            let pa = fg.points[a as usize];
+            let pa = fg.point(a as usize);
             let near = anchors[..n_anchors].iter().find(|(p, _)| {
                 let e = [pa[0] - p[0], pa[1] - p[1], pa[2] - p[2]];
                 e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < apart2
@@ -474,7 +474,7 @@ impl Islands {
                 // (Under a piece's axis rule the pairs are ranked by their cost;
                 // the bridge weighs the 3D gap.)
                 let d = if axis.is_some() {
-                    let (p, q) = (fg.points[a as usize], fg.points[b as usize]);
+                    let (p, q) = (fg.point(a as usize), fg.point(b as usize));
                     let e = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
                     (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
                 } else {
@@ -570,7 +570,7 @@ struct Search<'a> {
 fn ray_max(fg: &Foreground, targets: &[u32]) -> f32 {
     let mut m = 1.0f32;
     for &b in targets {
-        let p = fg.points[b as usize];
+        let p = fg.point(b as usize);
         let (u, v) = (p[0] / p[2], p[1] / p[2]);
         m = m.max(1.0 + u * u + v * v);
     }
@@ -580,10 +580,11 @@ fn ray_max(fg: &Foreground, targets: &[u32]) -> f32 {
 impl Search<'_> {
     /// The pair's cost (squared) from border pixel `pa` to target `b`: the squared
     /// 3D distance, or under a piece's axis rule the squared distance plus the
-    /// target's offset from the axis; `None` when `b` may not be joined.
+    /// target's offset from the axis; `None` when `b` may not be joined. `(bx, by)`:
+    /// `b`'s column and row.
     #[inline(always)]
-    fn cost2(&self, pa: [f32; 3], b: u32) -> Option<f32> {
-        let pb = self.fg.points[b as usize];
+    fn cost2(&self, pa: [f32; 3], (bx, by): (usize, usize)) -> Option<f32> {
+        let pb = self.fg.point_at(bx, by);
         let d = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
         let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let Some(ax) = self.axis else {
@@ -612,8 +613,8 @@ impl Search<'_> {
     /// among those within `reach` pixels, and its cost: every one of them looked at.
     fn nearest_scan(&self, a: usize) -> Option<(u32, f32)> {
         let (w, window, reach) = (self.fg.width, self.window, self.reach);
-        let pa = self.fg.points[a];
         let (ax, ay) = (a % w, a / w);
+        let pa = self.fg.point_at(ax, ay);
         let r0 = ay.saturating_sub(reach).max(window.y0);
         let r1 = (ay + reach + 1).min(window.y1);
         let (xlo, xhi) = (
@@ -631,7 +632,7 @@ impl Search<'_> {
                 if bx > xhi {
                     break;
                 }
-                if let Some(c) = self.cost2(pa, b) {
+                if let Some(c) = self.cost2(pa, (bx, r)) {
                     if best.is_none_or(|(_, bc)| c < bc) {
                         best = Some((b, c));
                     }
@@ -650,8 +651,8 @@ impl Search<'_> {
     /// where the nearest costs less, else `None` or some target within the limit.
     fn nearest(&self, a: usize, cap2: f32) -> Option<(u32, f32)> {
         let (w, window, reach) = (self.fg.width, self.window, self.reach);
-        let pa = self.fg.points[a];
         let (ax, ay) = self.cols.xy(a);
+        let pa = self.fg.point_at(ax, ay);
         let (xlo, xhi) = (
             ax.saturating_sub(reach).max(window.x0),
             (ax + reach).min(window.x1 - 1),
@@ -700,7 +701,7 @@ impl Search<'_> {
                 if b as usize > base + x1 {
                     break;
                 }
-                if let Some(c) = self.cost2(pa, b) {
+                if let Some(c) = self.cost2(pa, (b as usize - base, r as usize)) {
                     let better = match *best {
                         None => true,
                         Some((bb, bc)) => c < bc || (c == bc && b < bb),
@@ -782,7 +783,7 @@ mod tests {
             ..Default::default()
         };
         let pre = Preprocess::new(cfg, w, h, 0.001, k.projection(), None);
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(w, h, k.projection());
         pre.run(depth, &mut fg);
         let mut g = Graph::new(w, h);
         build_graph(&GraphConfig::default(), &fg, 0.01, &mut g);
@@ -893,7 +894,7 @@ mod tests {
             hinted
                 .iter()
                 .filter(|b| on_patch(b.to))
-                .map(|b| fg.points[b.to as usize])
+                .map(|b| fg.point(b.to as usize))
                 .collect()
         };
         for p in &ends {

@@ -296,18 +296,18 @@ pub fn walk_to(map: &GeodesicMap, mut node: u32, target: f32) -> u32 {
 }
 
 /// Follows the shortest path from `node` back toward its source until the first
-/// node within `radius` (straight-line, metres) of `centre`; `points`: the camera-
-/// frame point of every pixel. Ends at the source if none is nearer.
+/// node within `radius` (straight-line, metres) of `centre`, the nodes' points
+/// those of `fg`. Ends at the source if none is nearer.
 pub fn walk_within(
     map: &GeodesicMap,
-    points: &[[f32; 3]],
+    fg: &Foreground,
     mut node: u32,
     centre: [f32; 3],
     radius: f32,
 ) -> u32 {
     let r2 = radius * radius;
     loop {
-        let p = points[node as usize];
+        let p = fg.point(node as usize);
         let d2 =
             (p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2) + (p[2] - centre[2]).powi(2);
         let up = map.parent[node as usize];
@@ -363,7 +363,7 @@ pub fn find_extremities(
         }
         // Tip: mean of the points within the tip band of the farthest.
         // (Near the farthest point only: two limbs of one region can end equally far.)
-        let pf = fg.points[far as usize];
+        let pf = fg.point(far as usize);
         let mut sum = [0.0f64; 3];
         let mut n = 0usize;
         for &m in &scratch.members {
@@ -374,7 +374,7 @@ pub fn find_extremities(
             if !(d >= far_d - config.tip_band_m && d <= far_d) {
                 continue;
             }
-            let p = fg.points[mi];
+            let p = fg.point(mi);
             let near = (p[0] - pf[0]).powi(2) + (p[1] - pf[1]).powi(2) + (p[2] - pf[2]).powi(2)
                 <= TIP_RADIUS_M * TIP_RADIUS_M;
             if near {
@@ -405,7 +405,7 @@ pub fn find_extremities(
                 node: far,
                 dist: far_d,
                 pos,
-                attach: fg.points[a as usize],
+                attach: fg.point(a as usize),
                 area_m2: area,
                 base: tau,
                 region,
@@ -879,7 +879,7 @@ fn split_peaks(
                         break;
                     }
                     if find_root(&mut scratch.uf, m) == young {
-                        let p = fg.points[m as usize];
+                        let p = fg.point(m as usize);
                         sum[0] += p[0] as f64;
                         sum[1] += p[1] as f64;
                         sum[2] += p[2] as f64;
@@ -898,7 +898,7 @@ fn split_peaks(
                             (sum[1] / c) as f32,
                             (sum[2] / c) as f32,
                         ],
-                        attach: fg.points[a as usize],
+                        attach: fg.point(a as usize),
                         area_m2: scratch.carea[young as usize],
                         base: du,
                         region: RegionRef::default(),
@@ -995,7 +995,7 @@ fn torso_sums(
             if !(d < max_dist_m) || !fg.is_fg(j) {
                 continue;
             }
-            let p = fg.points[j];
+            let p = fg.point_at(x, y);
             let v = [
                 (p[0] - center[0]) as f64,
                 (p[1] - center[1]) as f64,
@@ -1028,13 +1028,9 @@ unsafe fn torso_sums_avx2(
     let mut a = [_mm256_setzero_pd(); 2];
     let mut b = [_mm256_setzero_pd(); 2];
     let mut c = [_mm_setzero_pd(); 2];
-    let mut add = |j: usize| {
-        let p = fg.points[j];
-        let v = [
-            (p[0] - center[0]) as f64,
-            (p[1] - center[1]) as f64,
-            (p[2] - center[2]) as f64,
-        ];
+    // The point's offset from the centre (f32, as the scalar sums have it).
+    let mut add = |e: [f32; 3]| {
+        let v = [e[0] as f64, e[1] as f64, e[2] as f64];
         let h = usize::from(v[1] > 0.0);
         a[h] = _mm256_add_pd(a[h], _mm256_setr_pd(1.0, v[0], v[1], v[2]));
         b[h] = _mm256_add_pd(
@@ -1049,9 +1045,26 @@ unsafe fn torso_sums_avx2(
             _mm_mul_pd(_mm_setr_pd(v[1], v[2]), _mm_setr_pd(v[2], v[2])),
         );
     };
+    let offset = |x: usize, y: usize| {
+        let p = fg.point_at(x, y);
+        [p[0] - center[0], p[1] - center[1], p[2] - center[2]]
+    };
     let (lim, zero) = (_mm256_set1_ps(max_dist_m), _mm256_setzero_ps());
+    let pr = &fg.proj;
+    let (cx, ifx, ify) = (
+        _mm256_set1_ps(pr.cx),
+        _mm256_set1_ps(pr.inv_fx),
+        _mm256_set1_ps(pr.inv_fy),
+    );
+    let (c0, c1, c2) = (
+        _mm256_set1_ps(center[0]),
+        _mm256_set1_ps(center[1]),
+        _mm256_set1_ps(center[2]),
+    );
+    let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     for y in roi.y0..roi.y1 {
         let row = y * w;
+        let vy = _mm256_set1_ps(y as f32 - pr.cy);
         let mut x = roi.x0;
         while x + 8 <= roi.x1 {
             let j = row + x;
@@ -1064,17 +1077,31 @@ unsafe fn torso_sums_avx2(
                 _mm256_cmp_ps::<_CMP_GT_OQ>(z, zero),
             );
             let mut m = _mm256_movemask_ps(ok) as u32;
-            while m != 0 {
-                let l = m.trailing_zeros() as usize;
-                m &= m - 1;
-                add(j + l);
+            if m != 0 {
+                // The points' offsets, eight at a time: `point_at`'s operations
+                // and then the centre's subtraction, lane by lane.
+                let col = _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(x as i32), lanes));
+                let px = _mm256_mul_ps(_mm256_mul_ps(_mm256_sub_ps(col, cx), z), ifx);
+                let py = _mm256_mul_ps(_mm256_mul_ps(vy, z), ify);
+                let mut e = [[0.0f32; 8]; 3];
+                // SAFETY: eight f32 each, unaligned stores.
+                unsafe {
+                    _mm256_storeu_ps(e[0].as_mut_ptr(), _mm256_sub_ps(px, c0));
+                    _mm256_storeu_ps(e[1].as_mut_ptr(), _mm256_sub_ps(py, c1));
+                    _mm256_storeu_ps(e[2].as_mut_ptr(), _mm256_sub_ps(z, c2));
+                }
+                while m != 0 {
+                    let l = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    add([e[0][l], e[1][l], e[2][l]]);
+                }
             }
             x += 8;
         }
         for x in x..roi.x1 {
             let j = row + x;
             if map.dist[j] < max_dist_m && fg.is_fg(j) {
-                add(j);
+                add(offset(x, y));
             }
         }
     }
@@ -1106,7 +1133,7 @@ pub fn section_centroid(
 ) -> [f32; 3] {
     let w = fg.width;
     let i = node as usize;
-    let p0 = fg.points[i];
+    let p0 = fg.point(i);
     let d0 = map.dist[i];
     let (x0, y0) = (i % w, i / w);
     let z = fg.depth_m[i].max(0.1);
@@ -1128,7 +1155,7 @@ pub fn section_centroid(
             if !(dj >= d0 - band_m && dj <= d0 + band_m) {
                 continue;
             }
-            let p = fg.points[j];
+            let p = fg.point_at(x, y);
             let d = [p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]];
             if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= r2 {
                 sum[0] += p[0] as f64;
@@ -1418,6 +1445,7 @@ pub fn assign_labels(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::Projection;
     use crate::geodesic::{geodesic_grid, RadixHeap};
     use crate::graph::{build_graph, GraphConfig};
     use crate::preprocess::Roi;
@@ -1428,7 +1456,7 @@ mod tests {
     fn fork() -> (Foreground, Graph, GeodesicMap) {
         let (w, h) = (42usize, 42usize);
         let f = 300.0f32;
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(w, h, Projection::pinhole(f, 20.5, 20.5));
         for y in 0..h {
             for x in 0..w {
                 let stem = (18..24).contains(&x) && (20..40).contains(&y);
@@ -1438,7 +1466,6 @@ mod tests {
                     let i = y * w + x;
                     let z = 2.0;
                     fg.depth_m[i] = z;
-                    fg.points[i] = [(x as f32 - 20.5) * z / f, (y as f32 - 20.5) * z / f, z];
                     fg.count += 1;
                 }
             }
@@ -1498,15 +1525,13 @@ mod tests {
             let mut s = seed | 1;
             let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
             let f = 300.0f32;
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, Projection::pinhole(f, 20.5, 20.5));
             let dense = 2 + rnd() % 8;
             for i in 0..w * h {
                 let (x, y) = (i % w, i / w);
                 if x > 0 && y > 0 && x + 1 < w && y + 1 < h && rnd() % 10 < dense {
-                    let (x, y) = (x as f32, y as f32);
                     let z = 2.0 + (rnd() % 64) as f32 * 0.002;
                     fg.depth_m[i] = z;
-                    fg.points[i] = [(x - 20.5) * z / f, (y - 20.5) * z / f, z];
                     fg.count += 1;
                 }
             }
@@ -1565,15 +1590,13 @@ mod tests {
             }
             let mut s = seed | 1;
             let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, Projection::pinhole(300.0, 20.0, 9.0));
             let mut map = GeodesicMap::new(w * h);
             for i in 0..w * h {
                 let r = rnd();
                 if r % 5 != 0 {
                     let z = 1.5 + (r >> 40) as f32 / (1u64 << 24) as f32;
                     fg.depth_m[i] = z;
-                    fg.points[i] = [((i % w) as f32 - 20.0) * z / 300.0,
-                                    ((i / w) as f32 - 9.0) * z / 300.0, z];
                 }
                 map.dist[i] = match rnd() % 11 {
                     0 => f32::INFINITY,
@@ -1602,14 +1625,14 @@ mod tests {
         let w = fg.width;
         // From the left prong's tip (row 2) back toward the stem's foot.
         let tip = (2 * w + 6) as u32;
-        let source = fg.points[38 * w + 20];
+        let source = fg.point(38 * w + 20);
         let d = |n: u32| {
-            let p = fg.points[n as usize];
+            let p = fg.point(n as usize);
             ((p[0] - source[0]).powi(2) + (p[1] - source[1]).powi(2) + (p[2] - source[2]).powi(2))
                 .sqrt()
         };
         for r in [0.05f32, 0.1, 0.15] {
-            let n = walk_within(&map, &fg.points, tip, source, r);
+            let n = walk_within(&map, &fg, tip, source, r);
             assert!(d(n) <= r, "radius {r}: node {n} at {}", d(n));
             // Every node before it on the path was farther.
             let mut k = tip;
@@ -1622,7 +1645,7 @@ mod tests {
             assert!(map.dist[n as usize] >= map.dist[walk_to(&map, tip, r) as usize]);
         }
         // Nearer than any node: it ends at the source.
-        let n = walk_within(&map, &fg.points, tip, [5.0, 5.0, 5.0], 0.01);
+        let n = walk_within(&map, &fg, tip, [5.0, 5.0, 5.0], 0.01);
         assert_eq!(n as usize, 38 * w + 20);
     }
 

@@ -904,7 +904,7 @@ impl SegmentMaps {
                     if !(zp > zmin && zr > zmin) {
                         continue;
                     }
-                    let (a, b) = (fg.points[p], fg.points[r]);
+                    let (a, b) = (fg.point(p), fg.point(r));
                     let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2))
                         .sqrt();
                     if d <= max_len_m {
@@ -989,7 +989,7 @@ impl SegmentMaps {
             for x in b.x0..b.x1 {
                 let i = y * w + x;
                 if m.values[i] >= split {
-                    let p = fg.points[i];
+                    let p = fg.point_at(x, y);
                     for d in 0..3 {
                         c[d] += p[d] as f64;
                     }
@@ -1011,7 +1011,7 @@ impl SegmentMaps {
             for x in b.x0..b.x1 {
                 let i = y * w + x;
                 if m.values[i] >= split {
-                    let p = fg.points[i];
+                    let p = fg.point_at(x, y);
                     let d = [p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]];
                     for r in 0..3 {
                         corr[r] += d[r] * (m.values[i] as f64 - vbar);
@@ -1040,7 +1040,7 @@ impl SegmentMaps {
             for x in b.x0..b.x1 {
                 let i = y * w + x;
                 if m.values[i] >= split {
-                    tmax = tmax.max(coord(fg.points[i]).0);
+                    tmax = tmax.max(coord(fg.point_at(x, y)).0);
                 }
             }
         }
@@ -1050,7 +1050,7 @@ impl SegmentMaps {
         for y in b.y0..b.y1 {
             for x in b.x0..b.x1 {
                 let i = y * w + x;
-                if m.values[i] >= split && coord(fg.points[i]).0 >= tmax - 0.03 {
+                if m.values[i] >= split && coord(fg.point_at(x, y)).0 >= tmax - 0.03 {
                     self.stack.push(i as u32);
                 }
             }
@@ -1070,7 +1070,7 @@ impl SegmentMaps {
                 if m.values[q] != 0 || !fg.is_fg(q) {
                     continue;
                 }
-                let (t, r) = coord(fg.points[q]);
+                let (t, r) = coord(fg.point(q));
                 let beyond = t - tmax;
                 if !(beyond > -0.03 && beyond <= room_m && r <= radius_m) {
                     continue;
@@ -1117,7 +1117,7 @@ impl SegmentMaps {
             for x in b.x0..b.x1 {
                 let i = y * w + x;
                 if m.values[i] >= lo && fg.is_fg(i) {
-                    let p = fg.points[i];
+                    let p = fg.point_at(x, y);
                     s[0] += p[0] as f64;
                     s[1] += p[1] as f64;
                     s[2] += p[2] as f64;
@@ -1138,7 +1138,7 @@ impl SegmentMaps {
             for x in b.x0..b.x1 {
                 let i = y * w + x;
                 if m.values[i] >= lo && fg.is_fg(i) {
-                    let p = fg.points[i];
+                    let p = fg.point_at(x, y);
                     let d = (p[0] - mean[0]).powi(2)
                         + (p[1] - mean[1]).powi(2)
                         + (p[2] - mean[2]).powi(2);
@@ -1463,7 +1463,7 @@ mod tests {
             let mut plain = vec![0.5f32; w * h];
             let (mut s16a, mut s16b) = (None, None);
             for _ in 0..frames {
-                let mut fg = Foreground::new(w, h);
+                let mut fg = Foreground::new(w, h, crate::camera::Projection::pinhole(300.0, w as f32 / 2.0, h as f32 / 2.0));
                 let (x0, y0) = ((rnd() % w as u64) as usize, (rnd() % h as u64) as usize);
                 let x1 = x0 + 1 + (rnd() % (w - x0) as u64) as usize;
                 let y1 = y0 + 1 + (rnd() % (h - y0) as u64) as usize;
@@ -1605,7 +1605,11 @@ mod tests {
     #[test]
     fn gray_images_from_every_kind_of_intensity() {
         let (w, h) = (4usize, 3usize);
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(
+            w,
+            h,
+            crate::camera::Projection::pinhole(300.0, w as f32 / 2.0, h as f32 / 2.0),
+        );
         fg.depth_m[5] = 2.0;
         let roi = Roi {
             x0: 0,
@@ -1681,7 +1685,11 @@ mod tests {
     fn a_map_stays_put_without_motion_and_follows_a_translation() {
         let (w, h) = (40, 30);
         let mut maps = SegmentMaps::new(w, h);
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(
+            w,
+            h,
+            crate::camera::Projection::pinhole(300.0, w as f32 / 2.0, h as f32 / 2.0),
+        );
         for d in fg.depth_m.iter_mut() {
             *d = 2.0;
         }
@@ -1758,7 +1766,7 @@ mod tests {
             fps: 30.0,
         };
         let proj = k.projection();
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(w, h, proj);
         for y in 0..h {
             for x in 0..w {
                 let arm = (12..16).contains(&x) && y >= 2 && y < 18;
@@ -1768,7 +1776,6 @@ mod tests {
                     continue; // the image border is never foreground
                 }
                 fg.depth_m[i] = z;
-                fg.points[i] = proj.camera_from_pixel(x as f32, y as f32, z);
             }
         }
         fg.roi = Roi {
@@ -1820,7 +1827,7 @@ mod tests {
             fps: 30.0,
         };
         let proj = k.projection();
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(w, h, proj);
         let on = |x: usize, y: usize| {
             y == 1 && (1..11).contains(&x) || y == 1 && (14..21).contains(&x) || (x, y) == (6, 2)
         };
@@ -1829,7 +1836,6 @@ mod tests {
                 if on(x, y) {
                     let i = y * w + x;
                     fg.depth_m[i] = 2.0;
-                    fg.points[i] = proj.camera_from_pixel(x as f32, y as f32, 2.0);
                     fg.count += 1;
                 }
             }
@@ -1870,7 +1876,7 @@ mod tests {
         let mut mean = [0.0f32; 3];
         for y in 16..18 {
             for x in 12..16 {
-                let q = fg.points[y * w + x];
+                let q = fg.point(y * w + x);
                 for c in 0..3 {
                     mean[c] += q[c] / 8.0;
                 }
@@ -1885,7 +1891,7 @@ mod tests {
             fg2.depth_m[17 * w + x] = 0.0;
         }
         let (_, p2) = maps.tip(0, &fg2, 20).unwrap();
-        assert!((p2[1] - fg.points[16 * w + 13][1]).abs() < 1e-5);
+        assert!((p2[1] - fg.point(16 * w + 13)[1]).abs() < 1e-5);
         assert!(maps.tip(1, &fg, 20).is_none());
     }
 
@@ -1956,7 +1962,7 @@ mod tests {
         assert!(added >= fg.height - 2, "{added} bridges");
         crate::geodesic::geodesic_grid(&g, left, &mut heap, &mut geo);
         let straight = {
-            let (a, b) = (fg.points[left], fg.points[right]);
+            let (a, b) = (fg.point(left), fg.point(right));
             ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
         };
         assert!(geo.dist[right].is_finite());

@@ -637,7 +637,7 @@ impl PersonSelect {
                         self.last_dropped += 1;
                         continue;
                     }
-                    stats.add(x, y, fg.points[i]);
+                    stats.add(x, y, fg.point_at(x, y));
                 }
             }
         } else {
@@ -662,7 +662,7 @@ impl PersonSelect {
                 let row = y * w;
                 for x in x0..x0 + len {
                     if x >= lo && x < hi {
-                        stats.add(x, y, fg.points[row + x]);
+                        stats.add(x, y, fg.point_at(x, y));
                     } else {
                         fg.depth_m[row + x] = 0.0;
                         self.last_dropped += 1;
@@ -694,11 +694,10 @@ mod tests {
             fps: 30.0,
         };
         let proj = k.projection();
-        let mut fg = Foreground::new(w, h);
+        let mut fg = Foreground::new(w, h, proj);
         let put = |x: usize, y: usize, z: f32, fg: &mut Foreground| {
             let i = y * w + x;
             fg.depth_m[i] = z;
-            fg.points[i] = proj.camera_from_pixel(x as f32, y as f32, z);
             fg.count += 1;
         };
         for y in 5..35 {
@@ -761,7 +760,7 @@ mod tests {
         // The vertical range of the points kept.
         let ys = (0..w * fg.height)
             .filter(|&i| fg.is_fg(i))
-            .map(|i| fg.points[i][1]);
+            .map(|i| fg.point(i)[1]);
         let lo = ys.clone().fold(f32::INFINITY, f32::min);
         let hi = ys.fold(f32::NEG_INFINITY, f32::max);
         assert_eq!(fg.y_range_m, [lo, hi]);
@@ -821,7 +820,7 @@ mod tests {
         ) {
             let mut s = seed | 1;
             let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, crate::camera::Projection::pinhole(300.0, w as f32 / 2.0, h as f32 / 2.0));
             let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
             for y in 0..h {
                 for x in 0..w {
@@ -892,7 +891,7 @@ mod tests {
             }
             let mut s = seed | 1;
             let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, crate::camera::Projection::pinhole(300.0, w as f32 / 2.0, h as f32 / 2.0));
             let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
             // Layers in patches, or (`fill` over 0.9) from pixel to pixel: a run
             // per pixel.
@@ -951,7 +950,7 @@ mod tests {
                 cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0,
             };
             let proj = k.projection();
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, proj);
             let mut roi = Roi { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
             // Blobs of a few layers in depth: parts, specks and depth steps.
             let layer = |x: usize, y: usize| ((x / 7) * 3 + (y / 5) * 5) % 4;
@@ -961,7 +960,6 @@ mod tests {
                     if (rnd() % 1000) as f64 / 1000.0 < fill {
                         let z = 1.0 + 0.5 * layer(x, y) as f32 + 0.001 * (rnd() % 50) as f32;
                         fg.depth_m[y * w + x] = z;
-                        fg.points[y * w + x] = proj.camera_from_pixel(x as f32, y as f32, z);
                         fg.count += 1;
                         roi = roi.union(&Roi { x0: x, y0: y, x1: x + 1, y1: y + 1 });
                     }

@@ -160,8 +160,8 @@ impl Roi {
 
 /// The foreground of one frame: filtered depth and 3D points of the person.
 ///
-/// Buffers are full-frame and reused; only the region of interest (`roi`, grown by one
-/// pixel) is meaningful, everything there outside the foreground is zero.
+/// Buffers are full-frame and reused; the depth is zero everywhere off the
+/// foreground (each frame clears, row by row, only the span the last one wrote).
 #[derive(Debug, Clone)]
 pub struct Foreground {
     /// Width in pixels.
@@ -172,8 +172,11 @@ pub struct Foreground {
     pub filtered: Vec<u16>,
     /// Foreground depth in metres, 0 where not foreground.
     pub depth_m: Vec<f32>,
-    /// Camera-frame point of each foreground pixel (undefined elsewhere).
-    pub points: Vec<[f32; 3]>,
+    /// The projection of the frame's pixels: the camera-frame point of foreground
+    /// pixel `(x, y)` is `proj.camera_from_pixel(x, y, depth_m)`, [`Self::point_at`],
+    /// computed where it is needed rather than stored (a stored copy was 12 bytes a
+    /// pixel written and read again past the cache). [`Preprocess::run`] sets it.
+    pub proj: Projection,
     /// Bounding box of the foreground pixels (empty when there are none).
     pub roi: Roi,
     /// Number of foreground pixels.
@@ -186,40 +189,72 @@ pub struct Foreground {
     /// when there are none): the foreground's vertical extent, kept as the pixels
     /// are found instead of another scan of the box.
     pub y_range_m: [f32; 2],
-    /// Previous frame's cleared region, so that stale values never survive.
+    /// Per row, the columns `[a, b)` between the first and the last depth the last
+    /// frame wrote (`a >= b`: none), cleared by the next frame: every depth
+    /// outside them is zero.
+    written: Vec<(u32, u32)>,
+    /// The rows of the last frame holding any (`y0 .. y1`; empty: none).
     dirty: Roi,
     /// One bit per pixel of the raw (unfiltered) foreground, rows of
     /// `width.div_ceil(64)` words (scratch of the filter).
     raw_bits: Vec<u64>,
     /// One row of words (scratch).
     near_bits: Vec<u64>,
+    /// Division by the width, for [`Self::point`].
+    cols: crate::pixel::Columns,
 }
 
 impl Foreground {
-    /// Buffers for `width × height` frames.
-    pub fn new(width: usize, height: usize) -> Self {
+    /// Buffers for `width × height` frames of a camera with projection `proj`.
+    pub fn new(width: usize, height: usize, proj: Projection) -> Self {
         let n = width * height;
         Foreground {
             width,
             height,
             filtered: vec![0; n],
             depth_m: vec![0.0; n],
-            points: vec![[0.0; 3]; n],
+            proj,
             roi: Roi::default(),
             count: 0,
             centroid: [0.0; 3],
             max_depth_m: 0.0,
             y_range_m: [0.0; 2],
+            written: vec![(u32::MAX, 0); height],
             dirty: Roi::default(),
             raw_bits: vec![0; width.div_ceil(64) * height],
             near_bits: vec![0; width.div_ceil(64)],
+            cols: crate::pixel::Columns::new(width),
         }
+    }
+
+    /// Notes depths written in columns `a .. b` of row `y`, for the next frame's
+    /// clearing.
+    #[inline]
+    fn wrote(&mut self, a: usize, b: usize, y: usize) {
+        let s = &mut self.written[y];
+        *s = (s.0.min(a as u32), s.1.max(b as u32));
     }
 
     /// True when pixel `i` is foreground.
     #[inline]
     pub fn is_fg(&self, i: usize) -> bool {
         self.depth_m[i] > 0.0
+    }
+
+    /// The camera-frame point of pixel `(x, y)` at its depth (meaningful on the
+    /// foreground): the same operations, so the same bits, as the preprocessing's
+    /// back-projection.
+    #[inline]
+    pub fn point_at(&self, x: usize, y: usize) -> [f32; 3] {
+        self.proj
+            .camera_from_pixel(x as f32, y as f32, self.depth_m[y * self.width + x])
+    }
+
+    /// [`Self::point_at`] of pixel index `i` (`y × width + x`).
+    #[inline]
+    pub fn point(&self, i: usize) -> [f32; 3] {
+        let (x, y) = self.cols.xy(i);
+        self.point_at(x, y)
     }
 }
 
@@ -1159,11 +1194,15 @@ impl Preprocess {
     pub fn run(&self, depth: &[u16], out: &mut Foreground) {
         let (w, h) = (self.width, self.height);
         debug_assert_eq!(depth.len(), w * h);
+        out.proj = self.proj;
         // Clear what the previous frame wrote.
         let dirty = out.dirty;
         if !dirty.is_empty() {
             for y in dirty.y0..dirty.y1 {
-                out.depth_m[y * w + dirty.x0..y * w + dirty.x1].fill(0.0);
+                let (a, b) = std::mem::replace(&mut out.written[y], (u32::MAX, 0));
+                if a < b {
+                    out.depth_m[y * w + a as usize..y * w + b as usize].fill(0.0);
+                }
             }
         }
         // Pass 1: bounding box of the raw foreground.
@@ -1279,8 +1318,8 @@ impl Preprocess {
             }
             let z = d as f32 * self.unit_m;
             out.depth_m[i] = z;
+            out.wrote(x, x + 1, y);
             let p = self.proj.camera_from_pixel(x as f32, y as f32, z);
-            out.points[i] = p;
             stats.add(x, y, p);
         }
     }
@@ -1332,6 +1371,7 @@ impl Preprocess {
             }
         }
         if first != usize::MAX {
+            out.wrote(first, last + 1, y);
             stats.add_span(first, last + 1, y);
             // Depth and height ranges: min and max do not depend on the order (no
             // NaN, no −0 among these values).
@@ -1467,13 +1507,9 @@ impl Preprocess {
         // SAFETY: lanes up to i0 + 8 <= width × height (the caller's bound); only
         // the accepted ones are written.
         unsafe { _mm256_maskstore_ps(out.depth_m.as_mut_ptr().add(i0), ok, z) };
-        let (mut zs, mut xv, mut yv) = ([0.0f32; 8], [0.0f32; 8], [0.0f32; 8]);
         let (mut zd, mut xd, mut yd) = ([0.0f64; 8], [0.0f64; 8], [0.0f64; 8]);
-        // SAFETY: eight f32 and eight f64 each, unaligned stores.
+        // SAFETY: eight f64 each, unaligned stores.
         unsafe {
-            _mm256_storeu_ps(zs.as_mut_ptr(), z);
-            _mm256_storeu_ps(xv.as_mut_ptr(), px);
-            _mm256_storeu_ps(yv.as_mut_ptr(), py);
             for (v, d) in [(z, &mut zd), (px, &mut xd), (py, &mut yd)] {
                 _mm256_storeu_pd(d.as_mut_ptr(), _mm256_cvtps_pd(_mm256_castps256_ps128(v)));
                 _mm256_storeu_pd(
@@ -1482,12 +1518,9 @@ impl Preprocess {
                 );
             }
         }
-        // The points and sums of the pixels kept, in order (the sums' order fixes
-        // their bits).
-        let pts = &mut out.points[i0..i0 + 8];
+        // The sums of the pixels kept, in order (the sums' order fixes their bits).
         if keep == 0xff {
             for l in 0..8 {
-                pts[l] = [xv[l], yv[l], zs[l]];
                 stats.sum[0] += xd[l];
                 stats.sum[1] += yd[l];
                 stats.sum[2] += zd[l];
@@ -1497,7 +1530,6 @@ impl Preprocess {
             while k != 0 {
                 let l = k.trailing_zeros() as usize;
                 k &= k - 1;
-                pts[l] = [xv[l], yv[l], zs[l]];
                 stats.sum[0] += xd[l];
                 stats.sum[1] += yd[l];
                 stats.sum[2] += zd[l];
@@ -1703,7 +1735,7 @@ mod tests {
                 fy: 30.0, cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001,
                 fps: 30.0 };
             let pre = Preprocess::new(PreprocessConfig::default(), w, h, 0.001, k.projection(), None);
-            let mut fg = Foreground::new(w, h);
+            let mut fg = Foreground::new(w, h, k.projection());
             let mut s = seed | 1;
             for _ in 0..2 {
                 let depth: Vec<u16> = (0..w * h).map(|_| {
@@ -1717,7 +1749,7 @@ mod tests {
                     prop_assert_eq!(fg.y_range_m, [0.0, 0.0]);
                     continue;
                 }
-                let ys = fgs.iter().map(|&i| fg.points[i][1]);
+                let ys = fgs.iter().map(|&i| fg.point(i)[1]);
                 let lo = ys.clone().fold(f32::INFINITY, f32::min);
                 let hi = ys.fold(f32::NEG_INFINITY, f32::max);
                 prop_assert_eq!(fg.y_range_m, [lo, hi]);
@@ -1770,7 +1802,7 @@ mod tests {
             let mut plain = fast.clone();
             plain.plain = true;
             fast.plain = false;
-            let (mut a, mut b) = (Foreground::new(w, h), Foreground::new(w, h));
+            let (mut a, mut b) = (Foreground::new(w, h, proj), Foreground::new(w, h, proj));
             for _ in 0..2 {
                 let depth = frame(&mut rnd);
                 fast.run(&depth, &mut a);
@@ -1778,8 +1810,6 @@ mod tests {
                 prop_assert_eq!(&a.filtered, &b.filtered);
                 let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 prop_assert_eq!(bits(&a.depth_m), bits(&b.depth_m));
-                let pts = |f: &Foreground| f.points.iter().flat_map(|p| p.map(f32::to_bits)).collect::<Vec<_>>();
-                prop_assert_eq!(pts(&a), pts(&b));
                 prop_assert_eq!((a.roi.x0, a.roi.x1, a.roi.y0, a.roi.y1),
                                 (b.roi.x0, b.roi.x1, b.roi.y0, b.roi.y1));
                 prop_assert_eq!(a.count, b.count);

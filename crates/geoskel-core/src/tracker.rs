@@ -469,7 +469,7 @@ impl Tracker {
         Ok(Tracker {
             pre,
             proj,
-            fg: Foreground::new(w, h),
+            fg: Foreground::new(w, h, proj),
             select: crate::person::PersonSelect::new(w, h),
             graph: Graph::new(w, h),
             heap: RadixHeap::new(n),
@@ -750,7 +750,7 @@ impl Tracker {
                 }
             }
             Some(c) => {
-                let center = self.fg.points[c as usize];
+                let center = self.fg.point(c as usize);
                 out.landmarks[Landmark::Center as usize] = Some(center);
                 match self.state {
                     TrackState::Calibrating | TrackState::Lost => self.seek_tpose(center, out),
@@ -1546,7 +1546,7 @@ impl Tracker {
             self.center_node = Some(c);
             self.geodesics_from(c);
         }
-        let center = self.fg.points[c as usize];
+        let center = self.fg.point(c as usize);
         let lab = self.detect(tau, center, dt_s);
         // Flow, maps and cuts count as the flow stage; the second Dijkstra and
         // detection stay in the landmarks stage's time.
@@ -2201,7 +2201,7 @@ impl Tracker {
             let node = match (out.landmarks[Landmark::Center as usize], lc.chest_straight) {
                 (Some(c), true) => crate::landmarks::walk_within(
                     &self.map,
-                    &self.fg.points,
+                    &self.fg,
                     x.node,
                     c,
                     m.center_to_chest_m,

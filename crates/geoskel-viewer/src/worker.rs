@@ -261,7 +261,7 @@ pub fn render_view(p: &Player, s: &Settings, v: &mut View) {
                 let i = y * fg.width + x;
                 let z = fg.depth_m[i];
                 if z > 0.0 {
-                    v.cloud.push((fg.points[i], colour(z)));
+                    v.cloud.push((fg.point(i), colour(z)));
                 }
             }
         }

@@ -33,6 +33,9 @@ pub struct Islands {
     /// Reached pixels with a missing edge (the reached set's border) in the search
     /// window.
     targets: crate::buf::Buf<u32>,
+    /// The targets' 3D points, in the same order (computed once per join, not by
+    /// every border pixel that looks at a target).
+    target_points: crate::buf::Buf<[f32; 3]>,
     /// Per image row of the search window: the first of its targets (one more at
     /// the window's end).
     row_start: Vec<u32>,
@@ -76,6 +79,7 @@ impl Islands {
             stack: crate::buf::Buf::with_capacity(n),
             border: crate::buf::Buf::with_capacity(n),
             targets: crate::buf::Buf::with_capacity(n),
+            target_points: crate::buf::Buf::with_capacity(n),
             pairs: crate::buf::Buf::with_capacity(n),
             row_start: vec![0; height + 1],
             rows_held: crate::buf::Buf::with_capacity(height),
@@ -370,7 +374,15 @@ impl Islands {
             }
         }
         self.row_start[window.y1] = self.targets.len() as u32;
-        self.ray_max = ray_max(fg, &self.targets);
+        self.target_points.clear();
+        for &y in self.rows_held.iter() {
+            let y = y as usize;
+            let row = &self.targets[self.row_start[y] as usize..self.row_start[y + 1] as usize];
+            for &q in row {
+                self.target_points.push(fg.point_at(q as usize - y * w, y));
+            }
+        }
+        self.ray_max = ray_max(&self.target_points);
     }
 
     /// Bridges the current island (its border in `self.border`) to the reached
@@ -411,6 +423,7 @@ impl Islands {
             fg,
             cols: crate::pixel::Columns::new(fg.width),
             targets: &self.targets,
+            points: &self.target_points,
             row_start: &self.row_start,
             rows_held: &self.rows_held,
             window,
@@ -548,6 +561,8 @@ struct Search<'a> {
     cols: crate::pixel::Columns,
     /// Targets in row order; `row_start[y]..row_start[y + 1]` those of image row y.
     targets: &'a [u32],
+    /// The targets' points, in the same order.
+    points: &'a [[f32; 3]],
     row_start: &'a [u32],
     /// The image rows holding targets, in order.
     rows_held: &'a [u32],
@@ -567,10 +582,9 @@ struct Search<'a> {
 /// the ray through target `b` is `|a| sin θ`, and `sin θ = |r_a × r_b| / (|r_a|
 /// |r_b|)` with `r = (u, v, 1)`, whose cross product has `(Δv, −Δu)` among its
 /// components; `|a| = a.z |r_a|`.
-fn ray_max(fg: &Foreground, targets: &[u32]) -> f32 {
+fn ray_max(points: &[[f32; 3]]) -> f32 {
     let mut m = 1.0f32;
-    for &b in targets {
-        let p = fg.point(b as usize);
+    for p in points {
         let (u, v) = (p[0] / p[2], p[1] / p[2]);
         m = m.max(1.0 + u * u + v * v);
     }
@@ -580,11 +594,10 @@ fn ray_max(fg: &Foreground, targets: &[u32]) -> f32 {
 impl Search<'_> {
     /// The pair's cost (squared) from border pixel `pa` to target `b`: the squared
     /// 3D distance, or under a piece's axis rule the squared distance plus the
-    /// target's offset from the axis; `None` when `b` may not be joined. `(bx, by)`:
-    /// `b`'s column and row.
+    /// target's offset from the axis; `None` when `b` may not be joined. `pb`:
+    /// `b`'s point.
     #[inline(always)]
-    fn cost2(&self, pa: [f32; 3], (bx, by): (usize, usize)) -> Option<f32> {
-        let pb = self.fg.point_at(bx, by);
+    fn cost2(&self, pa: [f32; 3], pb: [f32; 3]) -> Option<f32> {
         let d = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
         let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let Some(ax) = self.axis else {
@@ -623,8 +636,8 @@ impl Search<'_> {
         );
         let mut best: Option<(u32, f32)> = None;
         for r in r0..r1 {
-            let row = &self.targets[self.row_start[r] as usize..self.row_start[r + 1] as usize];
-            for &b in row {
+            let span = self.row_start[r] as usize..self.row_start[r + 1] as usize;
+            for (&b, &pb) in self.targets[span.clone()].iter().zip(&self.points[span]) {
                 let bx = b as usize % w;
                 if bx < xlo {
                     continue;
@@ -632,7 +645,7 @@ impl Search<'_> {
                 if bx > xhi {
                     break;
                 }
-                if let Some(c) = self.cost2(pa, (bx, r)) {
+                if let Some(c) = self.cost2(pa, pb) {
                     if best.is_none_or(|(_, bc)| c < bc) {
                         best = Some((b, c));
                     }
@@ -691,17 +704,20 @@ impl Search<'_> {
                 xlo.max(ax.saturating_sub(dx)),
                 xhi.min(ax.saturating_add(dx)),
             );
-            let row = &self.targets
-                [self.row_start[r as usize] as usize..self.row_start[r as usize + 1] as usize];
+            let (s0, s1) = (
+                self.row_start[r as usize] as usize,
+                self.row_start[r as usize + 1] as usize,
+            );
+            let row = &self.targets[s0..s1];
             // (Row r's targets are the pixels r·w + x: columns compared as
             // indices, without a division.)
             let base = r as usize * w;
             let from = row.partition_point(|&b| (b as usize) < base + x0);
-            for &b in &row[from..] {
+            for (&b, &pb) in row[from..].iter().zip(&self.points[s0 + from..s1]) {
                 if b as usize > base + x1 {
                     break;
                 }
-                if let Some(c) = self.cost2(pa, (b as usize - base, r as usize)) {
+                if let Some(c) = self.cost2(pa, pb) {
                     let better = match *best {
                         None => true,
                         Some((bb, bc)) => c < bc || (c == bc && b < bb),

@@ -1449,6 +1449,8 @@ impl Csr {
     }
 
     /// The grid graph's edges in CSR form (for tests and benchmarks; allocates).
+    /// Pixels off the foreground keep whatever edges their weights hold (see
+    /// [`Graph::weights`]): no edge from the foreground leads to them.
     pub fn from_grid(graph: &Graph) -> Csr {
         let n = graph.width * graph.height;
         let mut csr = Csr {

@@ -113,7 +113,9 @@ pub struct Graph {
     pub height: usize,
     /// Index offsets of the eight neighbours.
     pub offsets: [isize; 8],
-    /// Edge weights per pixel and neighbour, metres; [`NO_EDGE`] where none.
+    /// Edge weights per pixel and neighbour, metres; [`NO_EDGE`] where none. Valid
+    /// for the graph's foreground pixels only: those off it may hold any values
+    /// (what an earlier frame left), but no foreground pixel has an edge to them.
     pub weights: Vec<[f32; 8]>,
     /// Per pixel, bit `k` set where it has its edge `k` (`weights` not
     /// [`NO_EDGE`]): what the floods over the graph read, a byte a pixel instead
@@ -733,6 +735,17 @@ fn build_graph_impl<const AVX2: bool>(
                 let row = &mut weights[y * w + x0..y * w + x0 + b];
                 while from + 8 <= b {
                     let j = from;
+                    // Eight pixels off the foreground (the gap between the legs,
+                    // between an arm and the body): no edges, and their weights
+                    // are never read (as of any pixel off the foreground); the
+                    // masks are written all the same.
+                    let z8: &[f32; 8] = zrow[j + 1..j + 9].try_into().expect("8 depths");
+                    if !z8.iter().fold(false, |o, &z| o | (z > 0.0)) {
+                        let at = y * w + x0 + j;
+                        mask[at..at + 8].fill(0);
+                        from += 8;
+                        continue;
+                    }
                     let src = [
                         &uul[j..j + 8],
                         &uu[j + 1..j + 9],

@@ -642,15 +642,23 @@ fn build_graph_impl<const AVX2: bool>(
     };
     // Row y's run from its first to its last foreground pixel, `[a, b)` in j (the
     // region's box is several times the person's area: arms out, legs apart).
+    // Searched inside the row's span of depth (zero outside it), not the region's
+    // whole width: the same run, without reading the gaps around it.
     let run_of = |y: usize| {
-        let zc = &fg.depth_m[y * w + x0..y * w + x1];
+        let (sa, sb) = fg.row_span(y);
+        let (a, b) = (sa.max(x0), sb.min(x1));
+        if a >= b {
+            return None;
+        }
+        let zc = &fg.depth_m[y * w + a..y * w + b];
+        let shift = |r: Option<(usize, usize)>| r.map(|(p, q)| (p + a - x0, q + a - x0));
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
             // SAFETY: compiled for AVX2 only when the caller checked the processor
             // (`build_graph_avx2`).
-            return unsafe { positive_span_avx2(zc) };
+            return shift(unsafe { positive_span_avx2(zc) });
         }
-        positive_span(zc)
+        shift(positive_span(zc))
     };
     // What a row's own edges read of it: its run and the pixel right of it.
     let own = |run: Option<(usize, usize)>| run.map_or((0, 0), |(a, b)| (a + 1, b + 2));

@@ -1065,8 +1065,12 @@ unsafe fn torso_sums_avx2(
     for y in roi.y0..roi.y1 {
         let row = y * w;
         let vy = _mm256_set1_ps(y as f32 - pr.cy);
-        let mut x = roi.x0;
-        while x + 8 <= roi.x1 {
+        // The row's span of depth only: no foreground outside it (the same
+        // pixels, in the same order).
+        let (sa, sb) = fg.row_span(y);
+        let (xa, xb) = (roi.x0.max(sa), roi.x1.min(sb));
+        let mut x = xa;
+        while x + 8 <= xb {
             let j = row + x;
             let (d, z) = (&map.dist[j..j + 8], &fg.depth_m[j..j + 8]);
             // SAFETY: eight values each (the slices just taken), unaligned loads.
@@ -1098,7 +1102,7 @@ unsafe fn torso_sums_avx2(
             }
             x += 8;
         }
-        for x in x..roi.x1 {
+        for x in x..xb {
             let j = row + x;
             if map.dist[j] < max_dist_m && fg.is_fg(j) {
                 add(offset(x, y));
@@ -1592,9 +1596,17 @@ mod tests {
             let mut rnd = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
             let mut fg = Foreground::new(w, h, Projection::pinhole(300.0, 20.0, 9.0));
             let mut map = GeodesicMap::new(w * h);
+            // Rows with foreground only between two random columns (or none), as
+            // a body's rows are; their spans made tight (the fast sums read only
+            // those) or left whole.
+            let mut cut = (0usize, w);
             for i in 0..w * h {
+                if i % w == 0 && seed % 2 == 0 {
+                    let (a, b) = ((rnd() % w as u64) as usize, (rnd() % (w as u64 + 1)) as usize);
+                    cut = if rnd() % 7 == 0 { (0, 0) } else { (a.min(b), a.max(b)) };
+                }
                 let r = rnd();
-                if r % 5 != 0 {
+                if r % 5 != 0 && (cut.0..cut.1).contains(&(i % w)) {
                     let z = 1.5 + (r >> 40) as f32 / (1u64 << 24) as f32;
                     fg.depth_m[i] = z;
                 }
@@ -1604,6 +1616,9 @@ mod tests {
                     2 => lim,
                     _ => (rnd() >> 40) as f32 / (1u64 << 24) as f32,
                 };
+            }
+            if seed % 3 != 0 {
+                fg.refresh_spans();
             }
             let x0 = (rnd() % w as u64) as usize;
             let x1 = x0 + 1 + (rnd() % (w - x0) as u64) as usize;

@@ -322,13 +322,19 @@ impl PersonSelect {
         for y in roi.y0..roi.y1 {
             let row = y * w + roi.x0;
             let up = y > roi.y0;
+            // Only the blocks over the row's span of depth (`ja .. jb` in region
+            // columns, `ja` down to a block's start): off it no pixel is
+            // foreground, so no mask bit is set there (and its depths, most of
+            // the box, are not read).
+            let (sa, sb) = fg.row_span(y);
+            let ja = sa.max(roi.x0).min(roi.x1) - roi.x0;
+            let jb = (sb.min(roi.x1).max(roi.x0) - roi.x0).max(ja);
+            let ja = ja - ja % 8;
             for k in 0..words {
                 let (mut f, mut l, mut a0, mut a1, mut a2) = (0u64, 0u64, 0u64, 0u64, 0u64);
-                for b in 0..8 {
-                    let j = k * 64 + b * 8;
-                    if j >= span {
-                        break;
-                    }
+                let (lo, hi) = (ja.max(k * 64), jb.min(k * 64 + 64));
+                for j in (lo..hi).step_by(8) {
+                    let b = (j - k * 64) / 8;
                     // SAFETY: row + j − w − 1 ..= row + j + 8 lie in the image
                     // (asserted above).
                     unsafe {
@@ -918,6 +924,11 @@ mod tests {
             }
             // Some regions narrower than the foreground's box is: both ends' masks.
             fg.roi = roi;
+            // Rows' spans as tight as the preprocessing's (the run-by-run
+            // labelling reads only those), or whole rows.
+            if seed % 3 != 0 {
+                fg.refresh_spans();
+            }
             let (mut a, mut b) = (PersonSelect::new(w, h), PersonSelect::new(w, h));
             let na = a.label_pixels(&fg, join);
             // SAFETY: AVX2 (checked above); the region lies inside the border.
@@ -969,6 +980,9 @@ mod tests {
                 return Ok(());
             }
             fg.roi = roi;
+            if seed % 3 != 0 {
+                fg.refresh_spans();
+            }
             let config = PersonConfig { min_area_m2: min_area, ..PersonConfig::default() };
             let target = targeted.then_some([tx, ty]);
             let (mut a, mut b) = (fg.clone(), fg);

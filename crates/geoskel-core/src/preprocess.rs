@@ -170,7 +170,10 @@ pub struct Foreground {
     pub height: usize,
     /// Median-filtered depth in the raw units (scratch of the filter).
     pub filtered: Vec<u16>,
-    /// Foreground depth in metres, 0 where not foreground.
+    /// Foreground depth in metres, 0 where not foreground. Written by hand, it
+    /// must stay zero outside each row's [`Self::row_span`]: true of a foreground
+    /// made by [`Self::new`] and written before any [`Preprocess::run`]; else call
+    /// [`Self::refresh_spans`] after writing (zeroing pixels is always allowed).
     pub depth_m: Vec<f32>,
     /// The projection of the frame's pixels: the camera-frame point of foreground
     /// pixel `(x, y)` is `proj.camera_from_pixel(x, y, depth_m)`, [`Self::point_at`],
@@ -190,8 +193,8 @@ pub struct Foreground {
     /// are found instead of another scan of the box.
     pub y_range_m: [f32; 2],
     /// Per row, the columns `[a, b)` between the first and the last depth the last
-    /// frame wrote (`a >= b`: none), cleared by the next frame: every depth
-    /// outside them is zero.
+    /// frame wrote (`a >= b`: none; the whole row before the first frame), cleared
+    /// by the next frame: every depth outside them is zero.
     written: Vec<(u32, u32)>,
     /// The rows of the last frame holding any (`y0 .. y1`; empty: none).
     dirty: Roi,
@@ -219,8 +222,15 @@ impl Foreground {
             centroid: [0.0; 3],
             max_depth_m: 0.0,
             y_range_m: [0.0; 2],
-            written: vec![(u32::MAX, 0); height],
-            dirty: Roi::default(),
+            // Unknown until the first frame: the whole of every row (which that
+            // frame clears once).
+            written: vec![(0, width as u32); height],
+            dirty: Roi {
+                x0: 0,
+                y0: 0,
+                x1: width,
+                y1: height,
+            },
             raw_bits: vec![0; width.div_ceil(64) * height],
             near_bits: vec![0; width.div_ceil(64)],
             cols: crate::pixel::Columns::new(width),
@@ -233,6 +243,44 @@ impl Foreground {
     fn wrote(&mut self, a: usize, b: usize, y: usize) {
         let s = &mut self.written[y];
         *s = (s.0.min(a as u32), s.1.max(b as u32));
+    }
+
+    /// Columns `[a, b)` of row `y` outside which its depth is zero (`a == b`:
+    /// none): after [`Preprocess::run`], from the row's first to its last
+    /// foreground pixel (or wider, where pixels were taken off the foreground
+    /// since); the whole row before the first run; after
+    /// [`Self::refresh_spans`], from its first to its last nonzero depth.
+    #[inline]
+    pub fn row_span(&self, y: usize) -> (usize, usize) {
+        let (a, b) = self.written[y];
+        if a < b {
+            (a as usize, b as usize)
+        } else {
+            (0, 0)
+        }
+    }
+
+    /// Recomputes every row's [`Self::row_span`] from the depth (from its first
+    /// to its last nonzero value): for depth written by hand outside the spans
+    /// after a [`Preprocess::run`]. The next run clears those spans.
+    pub fn refresh_spans(&mut self) {
+        let w = self.width;
+        for (y, span) in self.written.iter_mut().enumerate() {
+            let row = &self.depth_m[y * w..(y + 1) * w];
+            *span = match row.iter().position(|&z| z != 0.0) {
+                Some(a) => {
+                    let b = row.iter().rposition(|&z| z != 0.0).map_or(a, |b| b) + 1;
+                    (a as u32, b as u32)
+                }
+                None => (u32::MAX, 0),
+            };
+        }
+        self.dirty = Roi {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: self.height,
+        };
     }
 
     /// True when pixel `i` is foreground.
@@ -1745,6 +1793,17 @@ mod tests {
                 pre.run(&depth, &mut fg);
                 let fgs: Vec<usize> = (0..w * h).filter(|&i| fg.is_fg(i)).collect();
                 prop_assert_eq!(fg.count, fgs.len());
+                // Each row's span is its first to last foreground pixel, and the
+                // depth is zero outside it.
+                for y in 0..h {
+                    let row = &fg.depth_m[y * w..(y + 1) * w];
+                    let span = match row.iter().position(|&z| z > 0.0) {
+                        Some(a) => (a, row.iter().rposition(|&z| z > 0.0).unwrap() + 1),
+                        None => (0, 0),
+                    };
+                    prop_assert_eq!(fg.row_span(y), span, "row {}", y);
+                    prop_assert!(row.iter().all(|&z| z >= 0.0));
+                }
                 if fgs.is_empty() {
                     prop_assert_eq!(fg.y_range_m, [0.0, 0.0]);
                     continue;

@@ -700,11 +700,7 @@ fn dijkstra_run<Q: PixelQueue>(
     map: &mut GeodesicMap,
     mut relax8: impl FnMut(&mut Q, &mut GeodesicMap, u32, f32),
 ) {
-    let w = graph.width;
-    let roi = graph.roi;
-    for y in roi.y0..roi.y1 {
-        map.dist[y * w + roi.x0..y * w + roi.x1].fill(f32::INFINITY);
-    }
+    map.reset_finite(graph, source);
     map.clear();
     map.dist[source] = 0.0;
     map.parent[source] = source as u32;
@@ -806,6 +802,12 @@ fn update_impl(
         return false;
     };
     heap.reset_floor();
+    // The new bridges' ends may be reached now: the next run sets them back.
+    if map.fin_width == graph.width {
+        for br in graph.bridges.iter().skip(first_bridge) {
+            map.widen_to(br.to as usize, graph.width);
+        }
+    }
     map.version += 1;
     map.stamp = map.stamp.wrapping_add(1);
     if map.stamp == 0 {
@@ -1291,7 +1293,9 @@ unsafe fn settle_update_avx2<Q: PixelQueue>(
 #[derive(Debug, Clone)]
 pub struct GeodesicMap {
     /// Geodesic distance of every pixel from the sources, metres; `f32::INFINITY`
-    /// where unreached (valid inside the graph's region).
+    /// where unreached, over the whole image (each run sets back to infinity the
+    /// rows' spans where the last run and its updates could reach, not the
+    /// region's whole box; distances written here by hand must stay inside those).
     pub dist: Vec<f32>,
     /// Predecessor on a shortest path (the source points to itself).
     pub parent: Vec<u32>,
@@ -1314,6 +1318,14 @@ pub struct GeodesicMap {
     stack: Vec<u32>,
     /// Runs and updates so far (see [`GeodesicMap::version`]).
     version: u64,
+    /// Per image row (of `fin_width` pixels), the columns `[a, b)` packed as
+    /// `a | b << 32` that hold every finite distance of the row (rows
+    /// `fin_rows`, the others none): set by each run from the graph's spans, the
+    /// source and the bridges' ends, widened by updates' new bridges.
+    fin: Vec<u64>,
+    fin_rows: (usize, usize),
+    /// Row length `fin` is laid out for (0: unknown, every pixel may be finite).
+    fin_width: usize,
 }
 
 /// Settled pixels per entry of [`GeodesicMap`]'s running maxima.
@@ -1337,7 +1349,65 @@ impl GeodesicMap {
             stamp: 0,
             stack: vec![0; n],
             version: 0,
+            // (At most n rows; zeros, so pages never touched are never mapped.)
+            fin: vec![0; n],
+            fin_rows: (0, 0),
+            fin_width: 0,
         }
+    }
+
+    /// Sets back to infinity every finite distance (those inside the spans the
+    /// last run and its updates noted), then notes the spans a run on `graph`
+    /// from `source` can reach: each row's span of the graph's region, widened
+    /// to the source and to every bridge's ends.
+    fn reset_finite(&mut self, graph: &Graph, source: usize) {
+        let w = graph.width;
+        if self.fin_width == w {
+            for y in self.fin_rows.0..self.fin_rows.1 {
+                let s = std::mem::replace(&mut self.fin[y], 0);
+                let (a, b) = ((s as u32) as usize, (s >> 32) as usize);
+                if a < b {
+                    self.dist[y * w + a..y * w + b].fill(f32::INFINITY);
+                }
+            }
+        } else {
+            self.dist.fill(f32::INFINITY);
+            self.fin.fill(0);
+            self.fin_width = w;
+        }
+        let roi = graph.roi;
+        self.fin_rows = (roi.y0, roi.y1);
+        for y in roi.y0..roi.y1 {
+            let (a, b) = graph.row_span(y);
+            self.fin[y] = a as u64 | (b as u64) << 32;
+        }
+        self.widen_to(source, w);
+        for br in graph.bridges.iter() {
+            self.widen_to(br.to as usize, w);
+        }
+    }
+
+    /// Widens the noted spans to pixel `p` (rows of `w` pixels).
+    fn widen_to(&mut self, p: usize, w: usize) {
+        let (x, y) = (p % w, p / w);
+        let (y0, y1) = self.fin_rows;
+        if y0 >= y1 {
+            self.fin_rows = (y, y + 1);
+        } else if y < y0 {
+            self.fin[y..y0].fill(0);
+            self.fin_rows.0 = y;
+        } else if y >= y1 {
+            self.fin[y1..=y].fill(0);
+            self.fin_rows.1 = y + 1;
+        }
+        let s = self.fin[y];
+        let (a, b) = ((s as u32) as usize, (s >> 32) as usize);
+        let (a, b) = if a < b {
+            (a.min(x), b.max(x + 1))
+        } else {
+            (x, x + 1)
+        };
+        self.fin[y] = a as u64 | (b as u64) << 32;
     }
 
     /// Empties it (no pixel reached).
@@ -1423,8 +1493,8 @@ impl GeodesicMap {
     }
 }
 
-/// Dijkstra from `source` over the grid graph, writing `map`; unreached pixels of the
-/// graph's region keep `INFINITY`. `heap` must hold every pixel.
+/// Dijkstra from `source` over the grid graph, writing `map`; every unreached pixel
+/// holds `INFINITY`. `heap` must hold every pixel.
 pub fn geodesic_grid(graph: &Graph, source: usize, heap: &mut RadixHeap, map: &mut GeodesicMap) {
     heap.reset_floor();
     dijkstra_grid(graph, source, heap, map);
@@ -1902,6 +1972,103 @@ mod tests {
                     prop_assert!(ok, "pixel {} hangs on {} by no edge of its distance", u, p);
                 }
                 check_heads_and_tails(&got)?;
+            }
+        }
+
+        /// One map reused over runs on different graphs (random grids, and
+        /// graphs built from foregrounds whose rows' spans are narrower than
+        /// their region: legs apart, arms out), with bridges, cuts and updates in
+        /// between, holds after each run and update what a new map holds, over
+        /// the whole image: infinity at every pixel not reached (a run sets back
+        /// only the spans the last run and its updates could reach).
+        #[test]
+        fn a_reused_map_matches_a_new_one(w in 4usize..40, h in 4usize..24, seed in any::<u64>(),
+                                          rounds in proptest::collection::vec(
+                                              (any::<bool>(), 0u64..4, 0usize..4, 0usize..8,
+                                               any::<bool>()), 1..6)) {
+            let mut map = GeodesicMap::new(w * h);
+            let (mut q, mut heap) = (BucketQueue::new(w * h), RadixHeap::new(w * h));
+            let k = crate::camera::Intrinsics { width: w as u32, height: h as u32, fx: 60.0,
+                fy: 60.0, cx: w as f64 / 2.0, cy: h as f64 / 2.0, depth_unit_m: 0.001, fps: 30.0 };
+            let pre = crate::preprocess::Preprocess::new(
+                crate::preprocess::PreprocessConfig {
+                    median: crate::preprocess::MedianKernel::Off,
+                    ..Default::default()
+                },
+                w, h, 0.001, k.projection(), None);
+            let mut fg = crate::preprocess::Foreground::new(w, h, k.projection());
+            let same = |a: &GeodesicMap, b: &GeodesicMap| {
+                a.dist.iter().map(|d| d.to_bits()).eq(b.dist.iter().map(|d| d.to_bits()))
+            };
+            for (r, &(built, holes, bridges, cuts, buckets)) in rounds.iter().enumerate() {
+                let mut rnd = xorshift(seed ^ (r as u64).wrapping_mul(0x9e37_79b9));
+                let (mut g, src) = if built {
+                    // Each row's foreground between two random columns (or none).
+                    let mut cut = (0usize, w);
+                    let depth: Vec<u16> = (0..w * h).map(|i| {
+                        let s = rnd();
+                        if i % w == 0 {
+                            let (a, b) = ((s >> 20) as usize % w, (s >> 36) as usize % (w + 1));
+                            cut = if s % 5 == 0 { (0, 0) } else { (a.min(b), a.max(b)) };
+                        }
+                        let x = i % w;
+                        if s % (holes + 3) == 0 || x < cut.0 || x >= cut.1 { 0 } else { 1900 + (s >> 40) as u16 % 60 }
+                    }).collect();
+                    pre.run(&depth, &mut fg);
+                    let mut g = Graph::new(w, h);
+                    crate::graph::build_graph(&crate::graph::GraphConfig::default(), &fg,
+                                              1.0 / 60.0, &mut g);
+                    let fgs: Vec<usize> = (0..w * h).filter(|&i| fg.is_fg(i)).collect();
+                    if fgs.is_empty() {
+                        continue;
+                    }
+                    // (Now and then a source or a bridge's end off the foreground,
+                    // outside its rows' spans.)
+                    let pick = |mut rnd: &mut dyn FnMut() -> u64| if rnd() % 4 == 0 {
+                        random_interior(w, h, &mut rnd)
+                    } else {
+                        fgs[rnd() as usize % fgs.len()]
+                    };
+                    let src = pick(&mut rnd);
+                    for _ in 0..bridges {
+                        let a = pick(&mut rnd);
+                        let b = pick(&mut rnd);
+                        if a != b {
+                            g.add_bridge(a, b, 0.002 + (rnd() % 1000) as f32 * 1e-4);
+                        }
+                    }
+                    (g, src)
+                } else {
+                    let mut g = random_grid(w, h, holes, rnd() % 2 == 0, false, &mut rnd);
+                    for _ in 0..bridges {
+                        random_bridge(&mut g, w, h, &mut rnd);
+                    }
+                    let src = random_interior(w, h, &mut rnd);
+                    (g, src)
+                };
+                if buckets {
+                    geodesic_fast(&g, src, &mut q, &mut heap, &mut map);
+                } else {
+                    geodesic_grid(&g, src, &mut heap, &mut map);
+                }
+                let mut fresh = GeodesicMap::new(w * h);
+                geodesic_grid(&g, src, &mut heap, &mut fresh);
+                prop_assert!(same(&map, &fresh), "round {}", r);
+                // Then bridged (anywhere: off the foreground too) and cut, and
+                // brought up to date, as the islands and the occlusion stage do.
+                let from = g.bridges.len();
+                random_bridge(&mut g, w, h, &mut rnd);
+                for _ in 0..cuts {
+                    let i = random_interior(w, h, &mut rnd);
+                    g.cut(i, rnd() as usize % 8);
+                }
+                if geodesic_update(&g, from, &mut heap, &mut map) {
+                    let mut fresh = GeodesicMap::new(w * h);
+                    geodesic_grid(&g, src, &mut heap, &mut fresh);
+                    prop_assert!(same(&map, &fresh), "round {} updated", r);
+                } else {
+                    geodesic_grid(&g, src, &mut heap, &mut map);
+                }
             }
         }
 

@@ -123,6 +123,11 @@ pub struct Graph {
     mask: Vec<u8>,
     /// Region whose weights are valid (the foreground's region of interest).
     pub roi: Roi,
+    /// Per row of the region, the columns `[a, b)` that hold all its foreground
+    /// pixels (the foreground's [`Foreground::row_span`] inside the region; the
+    /// whole row for a graph not built from a foreground): what a run of
+    /// Dijkstra can reach there, but by bridges.
+    spans: Vec<(u32, u32)>,
     /// Number of directed edges (twice the undirected ones), bridges not counted.
     pub edges: usize,
     /// First bridge of each pixel (an index into `bridges`), [`NO_BRIDGE`] if none.
@@ -178,6 +183,7 @@ impl Graph {
             weights: vec![[NO_EDGE; 8]; width * height],
             mask: vec![0; width * height],
             roi: Roi::default(),
+            spans: vec![(0, width as u32); height],
             edges: 0,
             bridge_head: vec![NO_BRIDGE; width * height],
             bridges: crate::buf::Buf::with_capacity(Self::MAX_BRIDGES),
@@ -229,9 +235,23 @@ impl Graph {
         self.cut_len = 0;
         self.cut_overflow = false;
         self.roi = fg.roi;
+        let r = fg.roi;
+        for y in r.y0..r.y1 {
+            let (a, b) = fg.row_span(y);
+            let (a, b) = (a.clamp(r.x0, r.x1), b.clamp(r.x0, r.x1));
+            self.spans[y] = (a as u32, b.max(a) as u32);
+        }
         self.edges = 0;
         self.weight_range = (f32::INFINITY, 0.0);
         fg.roi
+    }
+
+    /// Columns `[a, b)` of row `y` (inside the region) that hold all its
+    /// foreground pixels: no grid edge reaches a pixel of the row outside them.
+    #[inline]
+    pub fn row_span(&self, y: usize) -> (usize, usize) {
+        let (a, b) = self.spans[y];
+        (a as usize, b as usize)
     }
 
     /// The edges removed by [`Graph::cut`] since the graph was built, as (pixel,

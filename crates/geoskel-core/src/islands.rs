@@ -331,6 +331,10 @@ impl Islands {
                     }
                 }
             } else {
+                // Only the row's span of depth: no foreground outside it.
+                let (sa, sb) = fg.row_span(y);
+                let (xa, xb) = (sa.max(window.x0), sb.min(window.x1).max(sa.max(window.x0)));
+                let (a, b) = (y * w + xa, y * w + xb);
                 let (z, d) = (&fg.depth_m[a..b], &map.dist[a..b]);
                 // With AVX2, whole chunks' edge masks in the same test: the targets
                 // are few among the reached pixels.

@@ -236,9 +236,16 @@ impl GrayImage {
         // what the last image left outside it set back to 1.
         let f = fg.roi.intersection(&roi);
         for (y, p) in self.painted.iter_mut().enumerate() {
+            // (Searched inside the row's span of depth: zero outside it.)
             let span = if (f.y0..f.y1).contains(&y) {
-                crate::graph::positive_span_fast(&fg.depth_m[y * w + f.x0..y * w + f.x1])
-                    .map(|(a, b)| (f.x0 + a, f.x0 + b))
+                let (sa, sb) = fg.row_span(y);
+                let (xa, xb) = (sa.max(f.x0), sb.min(f.x1));
+                if xa < xb {
+                    crate::graph::positive_span_fast(&fg.depth_m[y * w + xa..y * w + xb])
+                        .map(|(a, b)| (xa + a, xa + b))
+                } else {
+                    None
+                }
             } else {
                 None
             };
@@ -1481,6 +1488,11 @@ mod tests {
                     continue;
                 }
                 fg.roi = Roi { x0: bx.0, y0: bx.1, x1: by.0, y1: by.1 };
+                // The rows' spans as tight as the preprocessing leaves them, or
+                // whole rows.
+                if rnd() % 3 != 0 {
+                    fg.refresh_spans();
+                }
                 let roi = fg.roi.expanded((rnd() % 4) as usize, w, h);
                 let g8: Vec<u8> = (0..w * h).map(|_| rnd() as u8).collect();
                 let intensity = (rnd() % 4 == 0).then_some(Intensity::Gray8(&g8));

@@ -1293,9 +1293,11 @@ unsafe fn settle_update_avx2<Q: PixelQueue>(
 #[derive(Debug, Clone)]
 pub struct GeodesicMap {
     /// Geodesic distance of every pixel from the sources, metres; `f32::INFINITY`
-    /// where unreached, over the whole image (each run sets back to infinity the
-    /// rows' spans where the last run and its updates could reach, not the
-    /// region's whole box; distances written here by hand must stay inside those).
+    /// where unreached, over the whole image, for graphs whose grid edges lie
+    /// inside their [`Graph::row_span`]s, as [`crate::graph::build_graph`]'s do
+    /// (each run sets back to infinity only the spans where the last run and its
+    /// updates could reach: those, the source and the bridges' ends; distances
+    /// written here by hand must stay inside them).
     pub dist: Vec<f32>,
     /// Predecessor on a shortest path (the source points to itself).
     pub parent: Vec<u32>,

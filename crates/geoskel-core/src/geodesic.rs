@@ -2006,16 +2006,7 @@ mod tests {
                 let mut rnd = xorshift(seed ^ (r as u64).wrapping_mul(0x9e37_79b9));
                 let (mut g, src) = if built {
                     // Each row's foreground between two random columns (or none).
-                    let mut cut = (0usize, w);
-                    let depth: Vec<u16> = (0..w * h).map(|i| {
-                        let s = rnd();
-                        if i % w == 0 {
-                            let (a, b) = ((s >> 20) as usize % w, (s >> 36) as usize % (w + 1));
-                            cut = if s % 5 == 0 { (0, 0) } else { (a.min(b), a.max(b)) };
-                        }
-                        let x = i % w;
-                        if s % (holes + 3) == 0 || x < cut.0 || x >= cut.1 { 0 } else { 1900 + (s >> 40) as u16 % 60 }
-                    }).collect();
+                    let depth = crate::graph::shaped_depth(w, h, &mut rnd, holes + 3, Some(5), 60);
                     pre.run(&depth, &mut fg);
                     let mut g = Graph::new(w, h);
                     crate::graph::build_graph(&crate::graph::GraphConfig::default(), &fg,

@@ -879,6 +879,41 @@ pub fn build_graph_reference(config: &GraphConfig, fg: &Foreground, inv_f: f32, 
     graph.weight_range = (lo, hi);
 }
 
+/// A random depth frame (raw units about 1.9 m) whose rows hold their pixels
+/// only between two random columns (`rows`: one row in that many, at random,
+/// none; `None`: every row whole), as a body's rows do, with one pixel in about
+/// `holes` a hole; for tests of what follows each row's run.
+#[cfg(test)]
+pub(crate) fn shaped_depth(
+    w: usize,
+    h: usize,
+    mut rnd: impl FnMut() -> u64,
+    holes: u64,
+    rows: Option<u64>,
+    spread: u16,
+) -> Vec<u16> {
+    let mut cut = (0usize, w);
+    (0..w * h)
+        .map(|i| {
+            let s = rnd();
+            if let (Some(k), 0) = (rows, i % w) {
+                let (a, b) = ((s >> 20) as usize % w, (s >> 36) as usize % (w + 1));
+                cut = if s % k == 0 {
+                    (0, 0)
+                } else {
+                    (a.min(b), a.max(b))
+                };
+            }
+            let x = i % w;
+            if s % holes == 0 || x < cut.0 || x >= cut.1 {
+                0
+            } else {
+                1900 + (s >> 40) as u16 % spread
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -906,16 +941,8 @@ mod tests {
                 // `shaped`: each row's foreground only between two random columns
                 // (or none), as a body's rows are, so that runs differ from row to
                 // row and what a row reads of the next changes with them.
-                let mut cut = (0usize, w);
-                let depth: Vec<u16> = (0..w * h).map(|i| {
-                    s ^= s << 13; s ^= s >> 7; s ^= s << 17;
-                    if shaped && i % w == 0 {
-                        let (a, b) = ((s >> 20) as usize % w, (s >> 36) as usize % (w + 1));
-                        cut = if s % 7 == 0 { (0, 0) } else { (a.min(b), a.max(b)) };
-                    }
-                    let x = i % w;
-                    if s % (holes + 1) == 0 || x < cut.0 || x >= cut.1 { 0 } else { 1900 + (s >> 40) as u16 % 120 }
-                }).collect();
+                let rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+                let depth = shaped_depth(w, h, rnd, holes + 1, shaped.then_some(7), 120);
                 pre.run(&depth, &mut fg);
                 build_graph(&cfg, &fg, 1.0 / 60.0, &mut g);
                 build_graph_reference(&cfg, &fg, 1.0 / 60.0, &mut r);
